@@ -1,0 +1,44 @@
+# The README's two commands: `make test` and `make demo`. Both build .venv/ when it is
+# missing or older than the pinned requirements.
+PYTHON ?= $(shell for p in python3.12 python3.11 python3.10 python3; do \
+	command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; sys.exit(not (3, 10) <= sys.version_info[:2] <= (3, 12))' 2>/dev/null && echo $$p && break; done)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+CORE := mems_accel/__init__.py mems_accel/errors.py mems_accel/constants.py \
+	mems_accel/geometry.py mems_accel/params.py mems_accel/model.py mems_accel/dynamics.py \
+	mems_accel/inputs.py mems_accel/simulate.py mems_accel/closed_form.py \
+	mems_accel/sensor.py mems_accel/design.py mems_accel/cli
+
+.PHONY: test lint typecheck pytest demo bench clean venv
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt requirements-dev.txt setup.py
+	@test -n "$(PYTHON)" || { echo 'make: need Python 3.10, 3.11 or 3.12 (the ROS Jazzy wheels)' >&2; exit 1; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet -r requirements.txt -r requirements-dev.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+test: lint typecheck pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check mems_accel test bench
+	$(BIN)/ruff format --check mems_accel test bench
+
+typecheck: $(STAMP)
+	$(BIN)/mypy --strict $(CORE)
+
+pytest: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+demo: $(STAMP)
+	@echo 'make demo: the end-to-end demo lands with the analysis issue; meanwhile:'
+	$(BIN)/design
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench_simulator.py
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,47 @@
+# mems_accel parameters: the paper's device (C5 process, Metal 3 aluminium) in vacuum.
+# ros2 run mems_accel sensor_node --ros-args --params-file config/mems_accel.yaml
+# Units are in the names. Per-axis overrides live under x:, y:, z: (ROS flattens them to
+# x.stiffness_n_per_m, ...); their "inherit" values are 0 (or -1 for damping).
+# Write exponents with a sign (7.0e+10): plain YAML 1.1 readers take 70e9 as text.
+mems_accel:
+  ros__parameters:
+    # Material and geometry (paper eqs. 3-8, 15, 16)
+    youngs_modulus_pa: 7.0e+10        # aluminium
+    density_kg_per_m3: 2700.0
+    layer_thickness_m: 7.7e-07        # Metal 3 of the C5 process
+    beam_length_m: 1.0e-04
+    beam_width_m: 3.0e-06
+    beams_per_spring: 10
+    proof_mass_side_m: 1.0e-04
+    beam_boundary: cantilever         # cantilever (eq. 4) | guided
+    spring_topology: series_of_pairs  # series_of_pairs (eq. 8) | parallel
+    # Damping: 0 is vacuum (the paper's spacecraft case); air in the gaps is about 1e-6.
+    damping_n_s_per_m: 0.0
+    quality_factor: 0.0               # > 0: b = sqrt(k m) / Q instead
+    # Sense capacitor (the paper gives none: project defaults, see README)
+    rest_gap_m: 2.0e-06
+    electrode_area_m2: 0.0            # 0: the proof-mass face a^2
+    temperature_k: 300.0
+    input_hold: zoh                   # zoh (steps exact) | foh (ramps exact)
+    x:
+      stiffness_n_per_m: 0.0
+      proof_mass_kg: 0.0
+      damping_n_s_per_m: -1.0
+      rest_gap_m: 0.0
+      electrode_area_m2: 0.0
+    y:
+      stiffness_n_per_m: 0.0
+      proof_mass_kg: 0.0
+      damping_n_s_per_m: -1.0
+      rest_gap_m: 0.0
+      electrode_area_m2: 0.0
+    z:
+      stiffness_n_per_m: 0.0
+      proof_mass_kg: 0.0
+      damping_n_s_per_m: -1.0
+      rest_gap_m: 0.0
+      electrode_area_m2: 0.0
+    # The node
+    output_rate_hz: 1000.0
+    frame_id: imu_link
+    max_command_latency_s: 0.005

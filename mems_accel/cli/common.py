@@ -1,0 +1,58 @@
+"""What every executable shares: one-line errors and exit codes, common options."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import NoReturn
+
+from ..errors import MemsAccelError
+from ..params import SensorParams, load_parameter_file, parse_assignments
+
+#: Exit code for bad arguments, bad parameters, missing or corrupt files.
+EXIT_USAGE = 2
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with errors on one line: ``PROG: error: REASON``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f'{self.prog}: error: {message}\n')
+
+
+def add_parameter_options(parser: argparse.ArgumentParser) -> None:
+    """``--params-file F`` and repeatable ``--set NAME=VALUE``."""
+    parser.add_argument(
+        '--params-file',
+        metavar='F',
+        help="the node's parameter YAML (config/mems_accel.yaml layout); default: built-in "
+        "defaults, which are the shipped file's",
+    )
+    parser.add_argument(
+        '--set',
+        metavar='NAME=VALUE',
+        action='append',
+        default=[],
+        dest='assignments',
+        help='override one parameter (repeatable); AXIS.NAME sets one axis, e.g. '
+        'z.rest_gap_m=3e-6',
+    )
+
+
+def sensor_params(args: argparse.Namespace) -> SensorParams:
+    """The parameters named by ``--params-file`` and ``--set``."""
+    values = load_parameter_file(args.params_file) if args.params_file else {}
+    values.update(parse_assignments(args.assignments))
+    return SensorParams.from_values(values)
+
+
+def run(body: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
+    """Call ``body``; a MemsAccelError becomes ``PROG: error: REASON`` and exit 2."""
+    try:
+        return body(argv)
+    except MemsAccelError as error:
+        print(f'{prog}: error: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130

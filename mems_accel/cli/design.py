@@ -1,0 +1,83 @@
+"""``design``: the derived values of a parameter set, as a table or JSON."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+
+from ..design import Figure, design_figures, modelling_notes
+from ..sensor import Sensor
+from .common import ArgumentParser, add_parameter_options, run, sensor_params
+
+PROG = 'design'
+
+_ROWS = (
+    ('stiffness_n_per_m', 'stiffness k', 'N/m'),
+    ('proof_mass_kg', 'proof mass m', 'kg'),
+    ('damping_n_s_per_m', 'damping b', 'N s/m'),
+    ('natural_frequency_hz', 'natural frequency f_n', 'Hz'),
+    ('period_s', 'period', 's'),
+    ('damping_ratio', 'damping ratio zeta', ''),
+    ('quality_factor', 'quality factor Q', ''),
+    ('damped_frequency_hz', 'damped frequency f_d', 'Hz'),
+    ('sensitivity_m_per_mps2', 'sensitivity m/k', 'm/(m/s^2)'),
+    ('sensitivity_m_per_g', 'sensitivity per g', 'm/g'),
+    ('step_overshoot_ratio', 'step overshoot', ''),
+    ('settling_time_2pct_s', 'settling (2 %, 4/(zeta w_n))', 's'),
+    ('ramp_lag_s', 'ramp lag b/k', 's'),
+    ('rest_gap_m', 'rest gap d0', 'm'),
+    ('step_contact_acceleration_mps2', 'step that reaches the electrode', 'm/s^2'),
+    ('rest_capacitance_f', 'rest capacitance C0', 'F'),
+    ('capacitance_sensitivity_f_per_m', 'dC/dx at rest', 'F/m'),
+    ('brownian_noise_mps2_per_rthz', 'Brownian noise', 'm/s^2/rtHz'),
+)
+
+
+def _cell(value: Figure) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value:.5g}'
+    return str(value)
+
+
+def format_table(figures: dict[str, dict[str, Figure]], notes: list[str]) -> str:
+    """The human-readable table: one row per figure, one column per axis."""
+    axes = list(figures)
+    lines = [f'{"":34}' + ''.join(f'{axis:>14}' for axis in axes) + '  unit']
+    for key, label, unit in _ROWS:
+        cells = ''.join(f'{_cell(figures[axis][key]):>14}' for axis in axes)
+        lines.append(f'{label:34}{cells}  {unit}')
+    lines.append('')
+    lines.append('modelling choices:')
+    lines.extend(f'  - {note}' for note in notes)
+    return '\n'.join(lines)
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = ArgumentParser(
+        prog=PROG,
+        description='Derived values (stiffness, mass, f_n, damping, capacitance, '
+        'noise) of a mems_accel parameter set, per axis.',
+    )
+    add_parameter_options(parser)
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    args = parser.parse_args(argv)
+    sensor = Sensor(sensor_params(args))
+    figures = design_figures(sensor)
+    if args.json:
+        json.dump(figures, sys.stdout, indent=2)
+        sys.stdout.write('\n')
+    else:
+        print(format_table(figures, modelling_notes(sensor.params)))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``design``."""
+    return run(_main, argv, PROG)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""The paper's closed-form responses, written independently of :mod:`mems_accel.dynamics`.
+
+Textbook forms in ``zeta`` and ``w_n`` (Ogata), used by the analysis and by the tests as the
+reference the simulator must meet. ``t`` is time since the input started [s]; the system
+starts at rest. All functions take numpy arrays.
+
+- Step ``u = F`` (eq. 14 when b = 0): ``x = (F/k) (1 - cos w_n t)``.
+- Ramp ``u = s t`` (eq. 18 when b = 0): ``x = (s/k) (t - sin(w_n t) / w_n)``.
+- Damped (eq. 19): the standard second-order step and ramp responses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .dynamics import FloatArray
+
+
+def _zeta_wn(
+    stiffness_n_per_m: float, mass_kg: float, damping_n_s_per_m: float
+) -> tuple[float, float]:
+    wn = math.sqrt(stiffness_n_per_m / mass_kg)
+    return damping_n_s_per_m / (2.0 * math.sqrt(stiffness_n_per_m * mass_kg)), wn
+
+
+def step_response_m(
+    t_s: ArrayLike,
+    *,
+    force_n: float,
+    stiffness_n_per_m: float,
+    mass_kg: float,
+    damping_n_s_per_m: float = 0.0,
+) -> FloatArray:
+    """Displacement [m] after a force step ``F`` at t = 0 (eqs. 14 and 19).
+
+    ``x = (F/k) [1 - e^(-zeta w_n t) (cos w_d t + zeta / sqrt(1 - zeta^2) sin w_d t)]``,
+    ``x = (F/k) [1 - e^(-w_n t) (1 + w_n t)]`` at zeta = 1, and
+    ``x = (F/k) [1 + (p2 e^(p1 t) - p1 e^(p2 t)) / (p1 - p2)]`` with real poles p1, p2 above.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    zeta, wn = _zeta_wn(stiffness_n_per_m, mass_kg, damping_n_s_per_m)
+    static = force_n / stiffness_n_per_m
+    if zeta < 1.0:
+        root = math.sqrt(1.0 - zeta * zeta)
+        wd = wn * root
+        envelope = np.exp(-zeta * wn * t)
+        return static * (1.0 - envelope * (np.cos(wd * t) + zeta / root * np.sin(wd * t)))
+    if zeta == 1.0:
+        return static * (1.0 - np.exp(-wn * t) * (1.0 + wn * t))
+    root = math.sqrt(zeta * zeta - 1.0)
+    p1, p2 = -wn * (zeta - root), -wn * (zeta + root)
+    return static * (1.0 + (p2 * np.exp(p1 * t) - p1 * np.exp(p2 * t)) / (p1 - p2))
+
+
+def ramp_response_m(
+    t_s: ArrayLike,
+    *,
+    slope_n_per_s: float,
+    stiffness_n_per_m: float,
+    mass_kg: float,
+    damping_n_s_per_m: float = 0.0,
+) -> FloatArray:
+    """Displacement [m] under a force ramp ``u = s t`` from t = 0 (eqs. 18 and 19).
+
+    Underdamped (zeta < 1; zeta = 0 is eq. 18):
+    ``x = (s/k) [t - 2 zeta / w_n + e^(-zeta w_n t) (2 zeta / w_n cos w_d t
+    + (2 zeta^2 - 1) / w_d sin w_d t)]``. Its steady state lags the quasi-static
+    ``s t / k`` by ``2 zeta / w_n = b / k`` [s]; undamped, the error oscillates with amplitude
+    ``s / (k w_n)`` forever. Critically and overdamped: the integral of the step response.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    zeta, wn = _zeta_wn(stiffness_n_per_m, mass_kg, damping_n_s_per_m)
+    gain = slope_n_per_s / stiffness_n_per_m
+    lag = 2.0 * zeta / wn
+    if zeta < 1.0:
+        wd = wn * math.sqrt(1.0 - zeta * zeta)
+        envelope = np.exp(-zeta * wn * t)
+        return gain * (
+            t
+            - lag
+            + envelope * (lag * np.cos(wd * t) + (2.0 * zeta * zeta - 1.0) / wd * np.sin(wd * t))
+        )
+    if zeta == 1.0:
+        return gain * (t - lag + np.exp(-wn * t) * (lag + t))
+    root = math.sqrt(zeta * zeta - 1.0)
+    p1, p2 = -wn * (zeta - root), -wn * (zeta + root)
+    # Integral of 1 + (p2 e^(p1 t) - p1 e^(p2 t)) / (p1 - p2).
+    tail = (p2 / p1 * np.expm1(p1 * t) - p1 / p2 * np.expm1(p2 * t)) / (p1 - p2)
+    return gain * (t + tail)
+
+
+def step_overshoot_ratio(damping_ratio: float) -> float:
+    """Peak over static minus one, ``exp(-pi zeta / sqrt(1 - zeta^2))`` (1.0 undamped)."""
+    if damping_ratio >= 1.0:
+        return 0.0
+    return math.exp(-math.pi * damping_ratio / math.sqrt(1.0 - damping_ratio**2))
+
+
+def step_peak_time_s(natural_frequency_rad_per_s: float, damping_ratio: float) -> float | None:
+    """First peak of the step response, ``pi / w_d`` [s]; None when not underdamped."""
+    if damping_ratio >= 1.0:
+        return None
+    return math.pi / (natural_frequency_rad_per_s * math.sqrt(1.0 - damping_ratio**2))
+
+
+def settling_time_2pct_s(natural_frequency_rad_per_s: float, damping_ratio: float) -> float | None:
+    """The usual 2 % settling estimate ``4 / (zeta w_n)`` [s]; None when it never settles."""
+    if damping_ratio == 0.0:
+        return None
+    return 4.0 / (damping_ratio * natural_frequency_rad_per_s)

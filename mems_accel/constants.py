@@ -1,0 +1,14 @@
+"""Physical constants in SI units (CODATA 2018)."""
+
+from __future__ import annotations
+
+from typing import Final
+
+#: Vacuum permittivity [F/m].
+EPSILON_0_F_PER_M: Final = 8.8541878128e-12
+#: Boltzmann constant [J/K].
+BOLTZMANN_J_PER_K: Final = 1.380649e-23
+#: Standard gravity [m/s^2], used only to print values per g.
+STANDARD_GRAVITY_MPS2: Final = 9.80665
+#: Sense axes, in the order of every per-axis array.
+AXES: Final = ('x', 'y', 'z')

@@ -1,0 +1,268 @@
+"""Exact solution of the spring-proof-mass equation m x'' + b x' + k x = u(t).
+
+Over an interval where the force is linear in time, ``u(t0 + tau) = u0 + u1 tau`` (constant
+for a zero-order hold, a ramp for a first-order hold), the solution is known in closed form
+for every b >= 0. :func:`propagate` evaluates it directly from the interval's start, at any
+number of offsets tau at once. Nothing here steps a recurrence with fixed coefficients, so
+there is no frequency error from rounded coefficients and no drift: the only error is the
+rounding of ``w tau`` itself (about 1e-16 of the phase).
+
+Notation: ``w_n^2 = k / m``, ``sigma = b / (2 m)``, ``w_d^2 = w_n^2 - sigma^2`` (negative when
+overdamped). The free response is written with the two functions
+``hc = e^(-sigma tau) c(tau)`` and ``hs = e^(-sigma tau) s(tau)``, where ``c = cos(w_d tau)`` and
+``s = sin(w_d tau) / w_d`` (underdamped), ``c = 1`` and ``s = tau`` (critical),
+``c = cosh(g tau)`` and ``s = sinh(g tau) / g`` with ``g^2 = -w_d^2`` (overdamped); ``hs / m``
+is the impulse response. The forced responses to a constant and a linear force are its first
+and second integrals (:func:`forced_modes`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+Regime = Literal['undamped', 'underdamped', 'critical', 'overdamped']
+
+#: Nanoseconds per second; time is integer nanoseconds everywhere, seconds only for tau.
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class Oscillator:
+    """A damped harmonic oscillator m x'' + b x' + k x = u, SI units.
+
+    Attributes
+    ----------
+    stiffness_n_per_m
+        k > 0 [N/m].
+    mass_kg
+        m > 0 [kg].
+    damping_n_s_per_m
+        b >= 0 [N s/m].
+    """
+
+    stiffness_n_per_m: float
+    mass_kg: float
+    damping_n_s_per_m: float = 0.0
+
+    @property
+    def natural_frequency_rad_per_s(self) -> float:
+        """``w_n = sqrt(k / m)`` [rad/s]."""
+        return math.sqrt(self.stiffness_n_per_m / self.mass_kg)
+
+    @property
+    def natural_frequency_hz(self) -> float:
+        """``f_n = w_n / (2 pi)`` [Hz]."""
+        return self.natural_frequency_rad_per_s / (2.0 * math.pi)
+
+    @property
+    def decay_rate_per_s(self) -> float:
+        """``sigma = b / (2 m)`` [1/s]."""
+        return self.damping_n_s_per_m / (2.0 * self.mass_kg)
+
+    @property
+    def damping_ratio(self) -> float:
+        """``zeta = b / (2 sqrt(k m))`` [-]."""
+        return self.damping_n_s_per_m / (2.0 * math.sqrt(self.stiffness_n_per_m * self.mass_kg))
+
+    @property
+    def quality_factor(self) -> float | None:
+        """``Q = sqrt(k m) / b = 1 / (2 zeta)``, None when undamped."""
+        if self.damping_n_s_per_m == 0.0:
+            return None
+        return math.sqrt(self.stiffness_n_per_m * self.mass_kg) / self.damping_n_s_per_m
+
+    @property
+    def damped_frequency_squared(self) -> float:
+        """``w_d^2 = w_n^2 - sigma^2`` [rad^2/s^2], as ``(w_n - sigma)(w_n + sigma)``."""
+        wn = self.natural_frequency_rad_per_s
+        sigma = self.decay_rate_per_s
+        return (wn - sigma) * (wn + sigma)
+
+    @property
+    def damped_frequency_rad_per_s(self) -> float | None:
+        """``w_d`` [rad/s]; None unless underdamped (or undamped)."""
+        wd2 = self.damped_frequency_squared
+        return math.sqrt(wd2) if wd2 > 0.0 else None
+
+    @property
+    def regime(self) -> Regime:
+        """Which closed form applies."""
+        if self.damping_n_s_per_m == 0.0:
+            return 'undamped'
+        wd2 = self.damped_frequency_squared
+        if wd2 > 0.0:
+            return 'underdamped'
+        return 'critical' if wd2 == 0.0 else 'overdamped'
+
+    @property
+    def poles_per_s(self) -> tuple[complex, complex]:
+        """The roots of ``m s^2 + b s + k`` [1/s]."""
+        sigma = self.decay_rate_per_s
+        wd2 = self.damped_frequency_squared
+        if wd2 >= 0.0:
+            wd = math.sqrt(wd2)
+            return complex(-sigma, wd), complex(-sigma, -wd)
+        gamma = math.sqrt(-wd2)
+        return complex(-(self.natural_frequency_rad_per_s**2) / (sigma + gamma)), complex(
+            -sigma - gamma
+        )
+
+
+def modes(osc: Oscillator, tau_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """The two homogeneous solutions ``(hc, hs)`` at offsets ``tau_s`` [s] (see module doc).
+
+    ``hc(0) = 1, hc'(0) = -sigma`` and ``hs(0) = 0, hs'(0) = 1``. Written without
+    cancellation or overflow in every regime: the overdamped pair uses
+    ``e^(-sigma tau) sinh(g tau) = e^(-(sigma - g) tau) (1 - e^(-2 g tau)) / 2`` with
+    ``sigma - g = w_n^2 / (sigma + g)``.
+    """
+    tau = np.asarray(tau_s, dtype=np.float64)
+    sigma = osc.decay_rate_per_s
+    wd2 = osc.damped_frequency_squared
+    if wd2 > 0.0:
+        wd = math.sqrt(wd2)
+        phase = wd * tau
+        if sigma == 0.0:
+            return np.cos(phase), np.sin(phase) / wd
+        decay = np.exp(-sigma * tau)
+        return decay * np.cos(phase), decay * np.sin(phase) / wd
+    if wd2 == 0.0:
+        decay = np.exp(-sigma * tau)
+        return decay, decay * tau
+    gamma = math.sqrt(-wd2)
+    slow = 0.5 * np.exp(-(osc.natural_frequency_rad_per_s**2 / (sigma + gamma)) * tau)
+    fast = np.exp(-2.0 * gamma * tau)
+    return slow * (1.0 + fast), slow * -np.expm1(-2.0 * gamma * tau) / gamma
+
+
+#: Below this many time constants (|fastest pole| tau) the forced responses are summed as
+#: power series: their closed forms lose (|p| tau)^-2 of precision to cancellation there.
+SERIES_LIMIT = 1.0
+_SERIES_TERMS = 28
+
+
+def forced_modes(
+    osc: Oscillator,
+    tau_s: ArrayLike,
+    free: tuple[FloatArray, FloatArray] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Responses ``(j1, j2)`` to a unit force step and a unit force ramp, times m.
+
+    ``m x'' + b x' + k x = m`` from rest gives ``x = j1 = (1 - hc - sigma hs) / w_n^2``;
+    a force ``m tau`` gives ``x = j2 = (tau - 2 sigma j1 - hs) / w_n^2`` (``j2' = j1``,
+    ``j1' = hs``). Where ``|p| tau < SERIES_LIMIT`` both come from the Taylor series of the
+    impulse response ``hs = sum a_n tau^n / n!``, ``a_0 = 0, a_1 = 1``,
+    ``a_(n+2) = -2 sigma a_(n+1) - w_n^2 a_n``, integrated term by term.
+    ``free`` is ``modes(osc, tau_s)`` when the caller has it already.
+    """
+    tau = np.asarray(tau_s, dtype=np.float64)
+    sigma = osc.decay_rate_per_s
+    wn2 = osc.natural_frequency_rad_per_s**2
+    hc, hs = modes(osc, tau) if free is None else free
+    j1 = (1.0 - hc - sigma * hs) / wn2
+    j2 = (tau - 2.0 * sigma * j1 - hs) / wn2
+    small = np.abs(tau) * _fastest_pole_per_s(osc) < SERIES_LIMIT
+    if np.any(small):
+        a = [0.0, 1.0]
+        for _ in range(_SERIES_TERMS):
+            a.append(-2.0 * sigma * a[-1] - wn2 * a[-2])
+        t = tau[small]
+        # j1 = tau^2 sum_(n>=1) a_n tau^(n-1) / (n+1)!; j2 the same with (n+2)!.
+        c1 = [a[n] / math.factorial(n + 1) for n in range(_SERIES_TERMS, 0, -1)]
+        c2 = [a[n] / math.factorial(n + 2) for n in range(_SERIES_TERMS, 0, -1)]
+        j1 = np.where(small, 0.0, j1)
+        j2 = np.where(small, 0.0, j2)
+        j1[small] = t * t * np.polyval(c1, t)
+        j2[small] = t * t * t * np.polyval(c2, t)
+    return j1, j2
+
+
+def _fastest_pole_per_s(osc: Oscillator) -> float:
+    return max(abs(pole) for pole in osc.poles_per_s)
+
+
+def propagate(
+    osc: Oscillator,
+    x0_m: ArrayLike,
+    v0_m_per_s: ArrayLike,
+    force_n: ArrayLike,
+    slope_n_per_s: ArrayLike,
+    tau_s: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """Exact state after ``tau_s`` [s] under ``u = force_n + slope_n_per_s * tau``.
+
+    Every argument broadcasts (one interval, many offsets; or many intervals at once).
+    With the modes of :func:`modes` and :func:`forced_modes`:
+
+    ``x = x0 (hc + sigma hs) + v0 hs + (u0 j1 + u1 j2) / m``,
+    ``v = -x0 w_n^2 hs + v0 (hc - sigma hs) + (u0 hs + u1 j1) / m``.
+
+    Returns
+    -------
+    (x, v)
+        Displacement [m] and velocity [m/s].
+    """
+    tau = np.asarray(tau_s, dtype=np.float64)
+    x0 = np.asarray(x0_m, dtype=np.float64)
+    v0 = np.asarray(v0_m_per_s, dtype=np.float64)
+    u0 = np.asarray(force_n, dtype=np.float64) / osc.mass_kg
+    u1 = np.asarray(slope_n_per_s, dtype=np.float64) / osc.mass_kg
+    sigma = osc.decay_rate_per_s
+    hc, hs = modes(osc, tau)
+    j1, j2 = forced_modes(osc, tau, (hc, hs))
+    x = x0 * (hc + sigma * hs) + v0 * hs + u0 * j1 + u1 * j2
+    v = (
+        -x0 * (osc.natural_frequency_rad_per_s**2 * hs)
+        + v0 * (hc - sigma * hs)
+        + (u0 * hs + u1 * j1)
+    )
+    return x, v
+
+
+@dataclass(frozen=True)
+class Discretization:
+    """The exact discrete-time system of one step h for ``s = [x, v]``.
+
+    ZOH (input held over the step): ``s[n+1] = state_matrix s[n] + input_now u[n]``
+    (``input_next`` is zero). FOH (input linear between samples):
+    ``s[n+1] = state_matrix s[n] + input_now u[n] + input_next u[n+1]``.
+    """
+
+    step_ns: int
+    hold: Literal['zoh', 'foh']
+    state_matrix: FloatArray
+    input_now: FloatArray
+    input_next: FloatArray
+
+
+def discretize(
+    osc: Oscillator, step_ns: int, hold: Literal['zoh', 'foh'] = 'zoh'
+) -> Discretization:
+    """Exact discretization of the oscillator for a step of ``step_ns`` nanoseconds.
+
+    The columns come from :func:`propagate` over one step: the free responses to unit
+    initial displacement and velocity, the forced response to a unit constant force ``g0``
+    and to a unit force slope ``g1``. For FOH, ``u = u[n] + (u[n+1] - u[n]) tau / h`` gives
+    ``input_now = g0 - g1 / h`` and ``input_next = g1 / h``.
+    """
+    h = step_ns / NS_PER_S
+    columns = [
+        propagate(osc, *basis, h)
+        for basis in (
+            (1.0, 0.0, 0.0, 0.0),
+            (0.0, 1.0, 0.0, 0.0),
+            (0.0, 0.0, 1.0, 0.0),
+            (0.0, 0.0, 0.0, 1.0),
+        )
+    ]
+    x_free, v_free, g0, g1 = (np.array([float(x), float(v)]) for x, v in columns)
+    state_matrix = np.column_stack([x_free, v_free])
+    if hold == 'zoh':
+        return Discretization(step_ns, hold, state_matrix, g0, np.zeros(2))
+    return Discretization(step_ns, hold, state_matrix, g0 - g1 / h, g1 / h)

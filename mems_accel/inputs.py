@@ -1,0 +1,118 @@
+"""Commands to a piecewise-linear force: the input every simulation path integrates.
+
+A command stream is a list of stamps (int ns) and values. A zero-order hold keeps each value
+until the next stamp; a first-order hold interpolates linearly to the next value and keeps
+the last value after the last stamp (the next sample is unknown). Before the first stamp the
+input is zero. Either way the input is piecewise linear, described by its breakpoints:
+:class:`InputSegments`. Several streams (acceleration times mass, plus force) add up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .dynamics import NS_PER_S, FloatArray
+from .errors import CommandError
+from .params import InputHold
+
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class InputSegments:
+    """A piecewise-linear force on one axis.
+
+    ``u(t) = force_n[i] + slope_n_per_s[i] * (t - start_ns[i]) / 1e9`` for
+    ``start_ns[i] <= t < start_ns[i + 1]``, the last segment open-ended; ``u = 0`` before
+    ``start_ns[0]``. ``start_ns`` is strictly increasing int64 nanoseconds.
+    """
+
+    start_ns: IntArray
+    force_n: FloatArray
+    slope_n_per_s: FloatArray
+
+    @classmethod
+    def empty(cls) -> InputSegments:
+        """No input at all (u = 0 at every time)."""
+        return cls(np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+
+    def at(self, stamps_ns: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Force [N] and slope [N/s] just after each stamp (right limits)."""
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        if self.start_ns.size == 0:
+            return np.zeros(stamps.shape), np.zeros(stamps.shape)
+        index = np.searchsorted(self.start_ns, stamps, side='right') - 1
+        active = index >= 0
+        safe = np.where(active, index, 0)
+        tau = (stamps - self.start_ns[safe]) / NS_PER_S
+        force = np.where(active, self.force_n[safe] + self.slope_n_per_s[safe] * tau, 0.0)
+        slope = np.where(active, self.slope_n_per_s[safe], 0.0)
+        return force, slope
+
+    def scaled(self, factor: float) -> InputSegments:
+        """The same input times ``factor`` (acceleration [m/s^2] times mass [kg])."""
+        return InputSegments(self.start_ns, self.force_n * factor, self.slope_n_per_s * factor)
+
+    def __add__(self, other: InputSegments) -> InputSegments:
+        """The sum of two inputs, with breakpoints at the union of theirs."""
+        stamps = np.union1d(self.start_ns, other.start_ns)
+        force_a, slope_a = self.at(stamps)
+        force_b, slope_b = other.at(stamps)
+        return InputSegments(stamps, force_a + force_b, slope_a + slope_b)
+
+    def from_time(self, start_ns: int) -> InputSegments:
+        """The input seen from ``start_ns`` on: a breakpoint at ``start_ns``, none before.
+
+        Consecutive held segments with the same force are merged: the simulation then
+        evaluates a long constant input from its own start, as one closed form.
+        """
+        later = self.start_ns > start_ns
+        stamps = np.concatenate([[np.int64(start_ns)], self.start_ns[later]])
+        force, slope = self.at(stamps)
+        keep = np.ones(stamps.size, dtype=bool)
+        keep[1:] = ~((slope[1:] == 0.0) & (slope[:-1] == 0.0) & (force[1:] == force[:-1]))
+        return InputSegments(stamps[keep], force[keep], slope[keep])
+
+
+def hold_commands(stamps_ns: ArrayLike, values: ArrayLike, hold: InputHold) -> InputSegments:
+    """The input that a stream of commands describes, for one axis.
+
+    Parameters
+    ----------
+    stamps_ns
+        When each command takes effect [int ns]; sorted (stably) here, and of several
+        commands with one stamp the last one wins.
+    values
+        The commanded value at each stamp, in the unit of the force it becomes.
+    hold
+        ``'zoh'``: each value holds until the next stamp. ``'foh'``: linear between
+        consecutive commands, held after the last.
+
+    Raises
+    ------
+    CommandError
+        Non-finite values, non-integer stamps, or mismatched lengths.
+    """
+    stamps = np.asarray(stamps_ns)
+    value = np.asarray(values, dtype=np.float64)
+    if stamps.ndim != 1 or stamps.shape != value.shape:
+        message = f'stamps {stamps.shape} and values {value.shape} must be 1-D of one length'
+        raise CommandError(message)
+    if stamps.size and not np.issubdtype(stamps.dtype, np.integer):
+        raise CommandError(f'stamps must be integer nanoseconds, got dtype {stamps.dtype}')
+    bad = np.flatnonzero(~np.isfinite(value))
+    if bad.size:
+        raise CommandError(f'command {bad[0]} is {value[bad[0]]}: values must be finite')
+    order = np.argsort(stamps, kind='stable')
+    stamps = stamps[order].astype(np.int64)
+    value = value[order]
+    last_of_stamp = np.ones(stamps.size, dtype=bool)
+    last_of_stamp[:-1] = stamps[1:] != stamps[:-1]
+    stamps, value = stamps[last_of_stamp], value[last_of_stamp]
+    slope = np.zeros(value.size)
+    if hold == 'foh' and value.size > 1:
+        slope[:-1] = np.diff(value) / (np.diff(stamps) / NS_PER_S)
+    return InputSegments(stamps, value, slope)

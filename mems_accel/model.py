@@ -1,0 +1,177 @@
+"""Per-axis lumped models built from the device parameters, and their derived figures.
+
+The sense axes x and y bend the suspension beams in-plane (``I = t w^3 / 12``); z bends them
+out of plane (``I = w t^3 / 12``), which for the paper's beams is 15.2 times softer. All three
+share the proof mass ``m = rho a^2 t``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final, TypeVar
+
+from . import geometry
+from .constants import AXES, BOLTZMANN_J_PER_K, EPSILON_0_F_PER_M
+from .dynamics import FloatArray, Oscillator
+from .errors import ParameterError
+from .params import SensorParams
+
+FloatOrArray = TypeVar('FloatOrArray', float, FloatArray)
+
+#: Euler-Bernoulli beams: the length must be at least this many widths and thicknesses.
+MIN_SLENDERNESS: Final = 10.0
+
+_BENDING: Final[dict[str, geometry.Bending]] = {
+    'x': 'in-plane',
+    'y': 'in-plane',
+    'z': 'out-of-plane',
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class AxisModel:
+    """The lumped model of one sense axis: m x'' + b x' + k x = u, and its readout.
+
+    Attributes
+    ----------
+    axis
+        ``'x'``, ``'y'`` or ``'z'``.
+    stiffness_n_per_m, proof_mass_kg, damping_n_s_per_m
+        k [N/m], m [kg], b [N s/m].
+    rest_gap_m, electrode_area_m2
+        Sense gap d0 [m] and electrode area A [m^2] of the parallel plate.
+    temperature_k
+        Temperature for the Brownian noise [K].
+    stiffness_source
+        ``'geometry'`` or ``'override'``; ``bending``: how the beams bend on this axis.
+    """
+
+    axis: str
+    stiffness_n_per_m: float
+    proof_mass_kg: float
+    damping_n_s_per_m: float
+    rest_gap_m: float
+    electrode_area_m2: float
+    temperature_k: float
+    stiffness_source: str
+    mass_source: str
+    bending: geometry.Bending
+
+    @property
+    def oscillator(self) -> Oscillator:
+        """The mechanical part (k, m, b) that :mod:`mems_accel.dynamics` integrates."""
+        return Oscillator(
+            stiffness_n_per_m=self.stiffness_n_per_m,
+            mass_kg=self.proof_mass_kg,
+            damping_n_s_per_m=self.damping_n_s_per_m,
+        )
+
+    @property
+    def sensitivity_m_per_mps2(self) -> float:
+        """Static displacement per acceleration, ``x / a = m / k = 1 / w_n^2`` [m/(m/s^2)]."""
+        return self.proof_mass_kg / self.stiffness_n_per_m
+
+    @property
+    def rest_capacitance_f(self) -> float:
+        """``C0 = eps0 A / d0`` [F] (eq. 1)."""
+        return EPSILON_0_F_PER_M * self.electrode_area_m2 / self.rest_gap_m
+
+    @property
+    def capacitance_sensitivity_f_per_m(self) -> float:
+        """Slope at rest, ``dC/dx = eps0 A / d0^2`` [F/m]."""
+        return EPSILON_0_F_PER_M * self.electrode_area_m2 / self.rest_gap_m**2
+
+    def capacitance_f(self, displacement_m: FloatOrArray) -> FloatOrArray:
+        """``C = eps0 A / (d0 - x)`` [F]; x > 0 closes the gap. Needs ``x < d0``."""
+        return EPSILON_0_F_PER_M * self.electrode_area_m2 / (self.rest_gap_m - displacement_m)
+
+    def reading_mps2(self, displacement_m: FloatOrArray) -> FloatOrArray:
+        """The statically calibrated acceleration ``(k / m) x = w_n^2 x`` [m/s^2]."""
+        return self.stiffness_n_per_m / self.proof_mass_kg * displacement_m
+
+    @property
+    def brownian_force_noise_n_per_rthz(self) -> float:
+        """Thermomechanical force noise density ``sqrt(4 kB T b)`` [N/sqrt(Hz)]."""
+        return math.sqrt(4.0 * BOLTZMANN_J_PER_K * self.temperature_k * self.damping_n_s_per_m)
+
+    @property
+    def brownian_noise_mps2_per_rthz(self) -> float:
+        """Equivalent acceleration noise density ``sqrt(4 kB T b) / m`` [m/s^2/sqrt(Hz)]."""
+        return self.brownian_force_noise_n_per_rthz / self.proof_mass_kg
+
+
+def build_axes(params: SensorParams) -> dict[str, AxisModel]:
+    """The three axis models of a parameter set.
+
+    Raises
+    ------
+    ParameterError
+        Beams too stubby for the beam formula (length below ``MIN_SLENDERNESS`` widths or
+        thicknesses), or damping given both directly and as a quality factor.
+    """
+    for other in ('beam_width_m', 'layer_thickness_m'):
+        ratio = params.beam_length_m / getattr(params, other)
+        if ratio < MIN_SLENDERNESS:
+            raise ParameterError(
+                'beam_length_m',
+                f'only {ratio:.3g} times {other}; the beam formulas need '
+                f'at least {MIN_SLENDERNESS:g} (slender beams)',
+            )
+    if params.quality_factor > 0.0 and params.damping_n_s_per_m > 0.0:
+        raise ParameterError(
+            'quality_factor', 'set either quality_factor or damping_n_s_per_m, not both'
+        )
+    mass = geometry.proof_mass_kg(
+        density_kg_per_m3=params.density_kg_per_m3,
+        side_m=params.proof_mass_side_m,
+        thickness_m=params.layer_thickness_m,
+    )
+    area = params.electrode_area_m2 or params.proof_mass_side_m**2
+    return {axis: _axis(params, axis, mass, area) for axis in AXES}
+
+
+def _axis(params: SensorParams, axis: str, mass: float, area: float) -> AxisModel:
+    override = getattr(params, axis)
+    bending = _BENDING[axis]
+    k = suspension_stiffness_n_per_m(params, bending)
+    k = k if override.stiffness_n_per_m is None else override.stiffness_n_per_m
+    m = mass if override.proof_mass_kg is None else override.proof_mass_kg
+    if override.damping_n_s_per_m is not None:
+        b = override.damping_n_s_per_m
+    elif params.quality_factor > 0.0:
+        b = math.sqrt(k * m) / params.quality_factor
+    else:
+        b = params.damping_n_s_per_m
+    return AxisModel(
+        axis=axis,
+        stiffness_n_per_m=k,
+        proof_mass_kg=m,
+        damping_n_s_per_m=b,
+        rest_gap_m=override.rest_gap_m or params.rest_gap_m,
+        electrode_area_m2=override.electrode_area_m2 or area,
+        temperature_k=params.temperature_k,
+        stiffness_source='geometry' if override.stiffness_n_per_m is None else 'override',
+        mass_source='geometry' if override.proof_mass_kg is None else 'override',
+        bending=bending,
+    )
+
+
+def suspension_stiffness_n_per_m(params: SensorParams, bending: geometry.Bending) -> float:
+    """Suspension stiffness from geometry for one bending direction [N/m] (eqs. 4-8)."""
+    k_spring = spring_stiffness_n_per_m(params, bending)
+    return geometry.suspension_stiffness_n_per_m((k_spring,) * 4, params.spring_topology)
+
+
+def spring_stiffness_n_per_m(params: SensorParams, bending: geometry.Bending) -> float:
+    """One spring of ``beams_per_spring`` beams [N/m] (eq. 5)."""
+    inertia = geometry.second_moment_m4(
+        width_m=params.beam_width_m, thickness_m=params.layer_thickness_m, bending=bending
+    )
+    k_beam = geometry.beam_stiffness_n_per_m(
+        youngs_modulus_pa=params.youngs_modulus_pa,
+        second_moment=inertia,
+        length_m=params.beam_length_m,
+        boundary=params.beam_boundary,
+    )
+    return geometry.spring_stiffness_n_per_m(k_beam, params.beams_per_spring)

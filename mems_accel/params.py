@@ -1,0 +1,519 @@
+"""Parameter names, units, defaults and ranges: the one table behind YAML, ``--set`` and ROS.
+
+Parameters are flat names with units in them (``beam_length_m``). A per-axis override is
+the axis name, a dot and the parameter (``z.rest_gap_m``); in the node's YAML it is a nested
+mapping under the axis, which ROS flattens to the same dotted name. A device-wide name
+(``damping_n_s_per_m``) sets every axis that has no override of its own.
+
+The node declares exactly these parameters (with these ranges as descriptors), ``design``
+and ``replay`` read the same YAML, and bags carry the same flat mapping in their custom data.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Final, Literal
+
+import yaml
+
+from .constants import AXES
+from .errors import MemsAccelError, ParameterError
+from .geometry import BeamBoundary, SpringTopology
+
+Value = float | int | str
+#: How the input is held between two commands.
+InputHold = Literal['zoh', 'foh']
+
+#: The node name: the key of the YAML parameter file.
+NODE_NAME: Final = 'mems_accel'
+
+
+@dataclass(frozen=True, kw_only=True)
+class ParamSpec:
+    """One parameter: its name, default, unit, meaning and allowed values.
+
+    ``minimum``/``maximum`` are inclusive. ``unset`` is the value that, for a per-axis
+    override, means "inherit the device-wide value or the geometry" (ROS parameters cannot be
+    None). ``runtime`` marks parameters the live node accepts while running.
+    """
+
+    name: str
+    default: Value
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    unset: float | None = None
+    unset_meaning: str = 'inherit'
+    runtime: bool = False
+
+    @property
+    def kind(self) -> type:
+        """The Python type of the value: float, int or str."""
+        return type(self.default)
+
+    def describe_range(self) -> str:
+        """The allowed values as a short text for READMEs and errors."""
+        if self.choices:
+            return ', '.join(self.choices)
+        if self.kind is str:
+            return 'any text'
+        text = f'[{self.minimum:g}, {self.maximum:g}]'
+        if self.unset is not None:
+            text += f', {self.unset:g} = {self.unset_meaning}'
+        return text
+
+    def check(self, value: object) -> Value:
+        """Return ``value`` converted to this parameter's type, or raise ParameterError."""
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise ParameterError(self.name, f'expected text, got {value!r}')
+            if self.choices and value not in self.choices:
+                raise ParameterError(
+                    self.name, f'{value!r} is not one of {", ".join(self.choices)}'
+                )
+            return value
+        if isinstance(value, str):
+            value = _parse_number(self.name, value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(self.name, f'expected a number, got {value!r}')
+        if self.kind is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ParameterError(self.name, f'expected a whole number, got {value!r}')
+            number: float | int = int(value)
+        else:
+            number = float(value)
+            if not math.isfinite(number):
+                raise ParameterError(self.name, f'must be finite, got {value!r}')
+        if self.unset is not None and number == self.unset:
+            return number
+        assert self.minimum is not None and self.maximum is not None
+        if not self.minimum <= number <= self.maximum:
+            unit = f' {self.unit}' if self.unit else ''
+            raise ParameterError(self.name, f'{number:g}{unit} is outside {self.describe_range()}')
+        return number
+
+
+def _parse_number(name: str, text: str) -> float | int:
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError(name, f'expected a number, got {text!r}') from None
+
+
+_DEVICE: Final = (
+    ParamSpec(
+        name='youngs_modulus_pa',
+        default=70.0e9,
+        unit='Pa',
+        minimum=1.0e8,
+        maximum=1.0e12,
+        description="Young's modulus of the structural layer (aluminium: 70 GPa)",
+    ),
+    ParamSpec(
+        name='density_kg_per_m3',
+        default=2700.0,
+        unit='kg/m^3',
+        minimum=100.0,
+        maximum=25000.0,
+        description='density of the structural layer (aluminium)',
+    ),
+    ParamSpec(
+        name='layer_thickness_m',
+        default=0.77e-6,
+        unit='m',
+        minimum=1.0e-8,
+        maximum=1.0e-3,
+        description='thickness t of beams and proof mass (C5 Metal 3: 0.77 um)',
+    ),
+    ParamSpec(
+        name='beam_length_m',
+        default=100.0e-6,
+        unit='m',
+        minimum=1.0e-7,
+        maximum=1.0e-2,
+        description='length L of one spring beam',
+    ),
+    ParamSpec(
+        name='beam_width_m',
+        default=3.0e-6,
+        unit='m',
+        minimum=1.0e-8,
+        maximum=1.0e-3,
+        description='width w of one spring beam',
+    ),
+    ParamSpec(
+        name='beams_per_spring',
+        default=10,
+        unit='',
+        minimum=1,
+        maximum=1000,
+        description='beams n in series in each of the four springs (eq. 5)',
+    ),
+    ParamSpec(
+        name='proof_mass_side_m',
+        default=100.0e-6,
+        unit='m',
+        minimum=1.0e-7,
+        maximum=1.0e-2,
+        description='side a of the square proof mass (eq. 16)',
+    ),
+    ParamSpec(
+        name='beam_boundary',
+        default='cantilever',
+        unit='',
+        choices=('cantilever', 'guided'),
+        description='beam model: cantilever k = 3EI/L^3 (eq. 4, the paper) or '
+        'fixed-guided k = 12EI/L^3',
+    ),
+    ParamSpec(
+        name='spring_topology',
+        default='series_of_pairs',
+        unit='',
+        choices=('series_of_pairs', 'parallel'),
+        description='how the four springs combine: series_of_pairs (eq. 8, the '
+        'paper: k = k_spring) or parallel (k = 4 k_spring)',
+    ),
+    ParamSpec(
+        name='damping_n_s_per_m',
+        default=0.0,
+        unit='N s/m',
+        minimum=0.0,
+        maximum=1.0,
+        runtime=True,
+        description='viscous damping b of every axis (0: vacuum; '
+        'air in CMOS-MEMS gaps: about 1e-6)',
+    ),
+    ParamSpec(
+        name='quality_factor',
+        default=0.0,
+        unit='',
+        minimum=0.0,
+        maximum=1.0e9,
+        unset=0.0,
+        unset_meaning='not used',
+        runtime=True,
+        description='alternative to damping_n_s_per_m: b = sqrt(k m) / Q per axis (0 = not used)',
+    ),
+    ParamSpec(
+        name='rest_gap_m',
+        default=2.0e-6,
+        unit='m',
+        minimum=1.0e-9,
+        maximum=1.0e-3,
+        description='sense gap d0 at rest; the proof mass stops at the electrode '
+        'when x reaches it',
+    ),
+    ParamSpec(
+        name='electrode_area_m2',
+        default=0.0,
+        unit='m^2',
+        minimum=1.0e-14,
+        maximum=1.0e-4,
+        unset=0.0,
+        unset_meaning='proof-mass face',
+        description='sense electrode area A (0 = the proof-mass face a^2)',
+    ),
+    ParamSpec(
+        name='temperature_k',
+        default=300.0,
+        unit='K',
+        minimum=0.0,
+        maximum=1000.0,
+        description='temperature for the Brownian noise density',
+    ),
+    ParamSpec(
+        name='input_hold',
+        default='zoh',
+        unit='',
+        choices=('zoh', 'foh'),
+        runtime=True,
+        description='input between commands: zoh (held, exact for '
+        'steps) or foh (linear, exact for ramps)',
+    ),
+)
+
+_AXIS: Final = (
+    ParamSpec(
+        name='stiffness_n_per_m',
+        default=0.0,
+        unit='N/m',
+        minimum=1.0e-9,
+        maximum=1.0e6,
+        unset=0.0,
+        unset_meaning='from geometry',
+        description='override of k (0 = from geometry)',
+    ),
+    ParamSpec(
+        name='proof_mass_kg',
+        default=0.0,
+        unit='kg',
+        minimum=1.0e-18,
+        maximum=1.0,
+        unset=0.0,
+        unset_meaning='from geometry',
+        description='override of m (0 = from geometry)',
+    ),
+    ParamSpec(
+        name='damping_n_s_per_m',
+        default=-1.0,
+        unit='N s/m',
+        minimum=0.0,
+        maximum=1.0,
+        unset=-1.0,
+        runtime=True,
+        description='override of b (-1 = device-wide value)',
+    ),
+    ParamSpec(
+        name='rest_gap_m',
+        default=0.0,
+        unit='m',
+        minimum=1.0e-9,
+        maximum=1.0e-3,
+        unset=0.0,
+        description='override of d0 (0 = device-wide value)',
+    ),
+    ParamSpec(
+        name='electrode_area_m2',
+        default=0.0,
+        unit='m^2',
+        minimum=1.0e-14,
+        maximum=1.0e-4,
+        unset=0.0,
+        description='override of A (0 = device-wide)',
+    ),
+)
+
+_NODE: Final = (
+    ParamSpec(
+        name='output_rate_hz',
+        default=1000.0,
+        unit='Hz',
+        minimum=1.0,
+        maximum=100000.0,
+        runtime=True,
+        description='rate of the displacement, capacitance and Imu samples',
+    ),
+    ParamSpec(
+        name='frame_id',
+        default='imu_link',
+        unit='',
+        description='frame_id of every published header',
+    ),
+    ParamSpec(
+        name='max_command_latency_s',
+        default=0.005,
+        unit='s',
+        minimum=0.0,
+        maximum=1.0,
+        runtime=True,
+        description='a command stamped up to this far '
+        'in the past acts from its stamp; older ones act on arrival',
+    ),
+)
+
+
+def _axis_specs() -> tuple[ParamSpec, ...]:
+    return tuple(replace(spec, name=f'{axis}.{spec.name}') for axis in AXES for spec in _AXIS)
+
+
+#: Every parameter by flat name, in documentation order.
+PARAMETERS: Final[dict[str, ParamSpec]] = {
+    spec.name: spec for spec in (*_DEVICE, *_axis_specs(), *_NODE)
+}
+#: Names of the parameters that describe the sensor (everything but the node's own).
+SENSOR_PARAMETERS: Final = tuple(spec.name for spec in (*_DEVICE, *_axis_specs()))
+#: Names of the node's own parameters.
+NODE_PARAMETERS: Final = tuple(spec.name for spec in _NODE)
+
+
+def check_values(values: Mapping[str, object]) -> dict[str, Value]:
+    """Validate a flat mapping of parameter values, returning them converted.
+
+    Raises
+    ------
+    ParameterError
+        For the first unknown name or bad value, naming it.
+    """
+    checked: dict[str, Value] = {}
+    for name, value in values.items():
+        spec = PARAMETERS.get(name)
+        if spec is None:
+            raise ParameterError(name, f'unknown parameter{_did_you_mean(name)}')
+        checked[name] = spec.check(value)
+    return checked
+
+
+def _did_you_mean(name: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, PARAMETERS, n=1)
+    return f' (did you mean {close[0]}?)' if close else ''
+
+
+def parse_assignments(assignments: Iterable[str]) -> dict[str, Value]:
+    """Parse ``NAME=VALUE`` strings (the ``--set`` option) into checked values."""
+    values: dict[str, object] = {}
+    for text in assignments:
+        name, sep, value = text.partition('=')
+        if not sep or not name.strip():
+            raise ParameterError(text, 'expected NAME=VALUE')
+        values[name.strip()] = value.strip()
+    return check_values(values)
+
+
+def load_parameter_file(path: str | Path) -> dict[str, Value]:
+    """Read a ROS 2 parameter YAML file (``mems_accel: ros__parameters: ...``).
+
+    The node key may be ``mems_accel``, ``/mems_accel`` or the wildcard ``/**``; nested
+    mappings are flattened with dots, as ROS does. Values are checked.
+
+    Raises
+    ------
+    MemsAccelError
+        The file is missing, not YAML or not in that layout.
+    ParameterError
+        A name is unknown or a value is bad.
+    """
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except OSError as error:
+        raise MemsAccelError(f'{path}: cannot read: {error.strerror}') from None
+    except yaml.YAMLError as error:
+        reason = str(error).splitlines()[0]
+        raise MemsAccelError(f'{path}: not valid YAML: {reason}') from None
+    if not isinstance(document, dict):
+        raise MemsAccelError(f'{path}: expected a mapping with the node name at the top')
+    for key in (NODE_NAME, f'/{NODE_NAME}', '/**'):
+        section = document.get(key)
+        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
+            return check_values(_flatten(section['ros__parameters']))
+    message = f'{path}: no "{NODE_NAME}: ros__parameters:" mapping'
+    raise MemsAccelError(message)
+
+
+def _flatten(mapping: Mapping[str, object], prefix: str = '') -> dict[str, object]:
+    flat: dict[str, object] = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{name}.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+@dataclass(frozen=True, kw_only=True)
+class AxisOverrides:
+    """Per-axis values that replace the geometry or the device-wide value (None: inherit)."""
+
+    stiffness_n_per_m: float | None = None
+    proof_mass_kg: float | None = None
+    damping_n_s_per_m: float | None = None
+    rest_gap_m: float | None = None
+    electrode_area_m2: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorParams:
+    """Every parameter that describes the sensor, SI units; defaults are the paper's device.
+
+    Build it with keywords, or from flat parameter names with :meth:`from_values`.
+    Values are range-checked there; the physical consistency (slender beams, damping given
+    once) is checked when the axis models are built (:func:`mems_accel.model.build_axes`).
+    """
+
+    youngs_modulus_pa: float = 70.0e9
+    density_kg_per_m3: float = 2700.0
+    layer_thickness_m: float = 0.77e-6
+    beam_length_m: float = 100.0e-6
+    beam_width_m: float = 3.0e-6
+    beams_per_spring: int = 10
+    proof_mass_side_m: float = 100.0e-6
+    beam_boundary: BeamBoundary = 'cantilever'
+    spring_topology: SpringTopology = 'series_of_pairs'
+    damping_n_s_per_m: float = 0.0
+    quality_factor: float = 0.0
+    rest_gap_m: float = 2.0e-6
+    electrode_area_m2: float = 0.0
+    temperature_k: float = 300.0
+    input_hold: InputHold = 'zoh'
+    x: AxisOverrides = field(default_factory=AxisOverrides)
+    y: AxisOverrides = field(default_factory=AxisOverrides)
+    z: AxisOverrides = field(default_factory=AxisOverrides)
+
+    def __post_init__(self) -> None:
+        for axis in AXES:
+            for name, override in asdict(getattr(self, axis)).items():
+                flat = f'{axis}.{name}'
+                if override is not None and override == PARAMETERS[flat].unset:
+                    raise ParameterError(flat, f'{override:g} means "inherit": pass None')
+        check_values(self.to_values())
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, object]) -> SensorParams:
+        """Build from flat names (YAML, ``--set``, ROS); node-only names are ignored."""
+        checked = check_values(values)
+        device: dict[str, object] = {}
+        axes: dict[str, dict[str, object]] = {axis: {} for axis in AXES}
+        for name, value in checked.items():
+            if name in NODE_PARAMETERS:
+                continue
+            axis, dot, short = name.partition('.')
+            if dot:
+                if value != PARAMETERS[name].unset:
+                    axes[axis][short] = float(value)
+            else:
+                device[name] = value
+        return cls(**device, **{axis: AxisOverrides(**axes[axis]) for axis in AXES})  # type: ignore[arg-type]
+
+    def with_values(self, values: Mapping[str, object]) -> SensorParams:
+        """A copy with some flat-named values replaced."""
+        return SensorParams.from_values({**self.to_values(), **values})
+
+    def to_values(self) -> dict[str, Value]:
+        """The flat mapping (every sensor parameter, unset overrides as their sentinel)."""
+        values: dict[str, Value] = {}
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, AxisOverrides):
+                for name, override in asdict(value).items():
+                    flat = f'{item.name}.{name}'
+                    unset = PARAMETERS[flat].unset
+                    assert unset is not None
+                    values[flat] = unset if override is None else override
+            else:
+                values[item.name] = value
+        return values
+
+
+@dataclass(frozen=True, kw_only=True)
+class NodeSettings:
+    """The live node's own parameters (not part of the sensor physics)."""
+
+    output_rate_hz: float = 1000.0
+    frame_id: str = 'imu_link'
+    max_command_latency_s: float = 0.005
+
+    def __post_init__(self) -> None:
+        check_values(asdict(self))
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, object]) -> NodeSettings:
+        """Build from flat names; sensor names are ignored."""
+        checked = check_values(values)
+        return cls(**{name: checked[name] for name in NODE_PARAMETERS if name in checked})  # type: ignore[arg-type]
+
+
+def default_values() -> dict[str, Value]:
+    """Every parameter at its default, flat."""
+    return {name: spec.default for name, spec in PARAMETERS.items()}

@@ -1,0 +1,155 @@
+"""The Python API: a three-axis sensor built from parameters, simulated over arrays.
+
+>>> import numpy as np
+>>> from mems_accel import Commands, Sensor
+>>> sensor = Sensor.from_values({'damping_n_s_per_m': 0.0})
+>>> stamps = np.arange(0, 1_000_000, 1_000)             # 1 ms at 1 MHz [ns]
+>>> step = Commands(stamps_ns=[0], values=[[9.80665, 0.0, 0.0]])  # 1 g on x at t = 0
+>>> result = sensor.simulate(stamps, accel_mps2=step)
+>>> peak = result.displacement_m[:, 0].max()
+>>> round(float(peak / sensor.axes['x'].sensitivity_m_per_mps2 / 9.80665), 3)  # 100 % overshoot
+2.0
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .constants import AXES
+from .dynamics import FloatArray
+from .errors import CommandError
+from .inputs import InputSegments, IntArray, hold_commands
+from .model import AxisModel, build_axes
+from .params import InputHold, SensorParams, load_parameter_file, parse_assignments
+from .simulate import simulate_axis
+
+
+@dataclass(frozen=True)
+class Commands:
+    """A command stream: ``values[i]`` (one column per axis x, y, z) from ``stamps_ns[i]``."""
+
+    stamps_ns: ArrayLike
+    values: ArrayLike
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What the sensor reports at each output stamp, per axis (columns x, y, z).
+
+    Attributes
+    ----------
+    stamps_ns
+        Output stamps [int ns].
+    displacement_m
+        Proof-mass displacement [m], positive in the direction of the specific force.
+    velocity_m_per_s
+        Proof-mass velocity [m/s].
+    capacitance_f
+        Sense capacitance ``eps0 A / (d0 - x)`` [F].
+    acceleration_mps2
+        The statically calibrated reading ``(k / m) x`` [m/s^2] (the Imu value).
+    """
+
+    stamps_ns: IntArray
+    displacement_m: FloatArray
+    velocity_m_per_s: FloatArray
+    capacitance_f: FloatArray
+    acceleration_mps2: FloatArray
+
+
+class Sensor:
+    """A three-axis CMOS-MEMS accelerometer: geometry, per-axis models, simulation.
+
+    Parameters
+    ----------
+    params
+        The sensor's parameters; the paper's device when omitted.
+    """
+
+    def __init__(self, params: SensorParams | None = None) -> None:
+        self.params = params or SensorParams()
+        self.axes: dict[str, AxisModel] = build_axes(self.params)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, object]) -> Sensor:
+        """Build from flat parameter names (``{'z.rest_gap_m': 3e-6}``) over the defaults."""
+        return cls(SensorParams.from_values(values))
+
+    @classmethod
+    def from_params_file(cls, path: str | Path, *, overrides: Iterable[str] = ()) -> Sensor:
+        """Build from the node's YAML file, with ``NAME=VALUE`` overrides applied on top."""
+        values = {**load_parameter_file(path), **parse_assignments(overrides)}
+        return cls.from_values(values)
+
+    def input_segments(
+        self,
+        *,
+        accel_mps2: Commands | None = None,
+        force_n: Commands | None = None,
+        hold: InputHold | None = None,
+    ) -> dict[str, InputSegments]:
+        """The force on each proof mass, ``u = m a + F``, as piecewise-linear segments."""
+        hold = hold or self.params.input_hold
+        streams = [(accel_mps2, True), (force_n, False)]
+        segments = {axis: InputSegments.empty() for axis in AXES}
+        for commands, is_accel in streams:
+            if commands is None:
+                continue
+            values = np.asarray(commands.values, dtype=np.float64)
+            if values.ndim != 2 or values.shape[1] != len(AXES):
+                raise CommandError(f'command values must have shape (N, 3), got {values.shape}')
+            for column, axis in enumerate(AXES):
+                held = hold_commands(commands.stamps_ns, values[:, column], hold)
+                if is_accel:
+                    held = held.scaled(self.axes[axis].proof_mass_kg)
+                segments[axis] = segments[axis] + held
+        return segments
+
+    def simulate(
+        self,
+        stamps_ns: ArrayLike,
+        *,
+        accel_mps2: Commands | None = None,
+        force_n: Commands | None = None,
+        hold: InputHold | None = None,
+        start_ns: int | None = None,
+    ) -> SimulationResult:
+        """Exact response at ``stamps_ns`` [int ns] to acceleration and/or force commands.
+
+        The proof mass is at rest at ``start_ns`` (default: the first output stamp or
+        command, whichever is earlier). ``hold`` defaults to ``params.input_hold``.
+        Contact with the electrode is not modelled here: check
+        ``displacement_m`` against each axis's ``rest_gap_m``.
+        """
+        stamps = np.asarray(stamps_ns)
+        if stamps.ndim != 1 or (stamps.size and not np.issubdtype(stamps.dtype, np.integer)):
+            raise CommandError('output stamps must be a 1-D array of integer nanoseconds')
+        stamps = stamps.astype(np.int64)
+        segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
+        if start_ns is None:
+            firsts = [int(s.start_ns[0]) for s in segments.values() if s.start_ns.size]
+            firsts += [int(stamps.min())] if stamps.size else []
+            start_ns = min(firsts, default=0)
+        x = np.zeros((stamps.size, len(AXES)))
+        v = np.zeros_like(x)
+        capacitance = np.zeros_like(x)
+        reading = np.zeros_like(x)
+        for column, axis in enumerate(AXES):
+            model = self.axes[axis]
+            x[:, column], v[:, column] = simulate_axis(
+                model.oscillator, segments[axis], stamps, start_ns=start_ns
+            )
+            capacitance[:, column] = model.capacitance_f(x[:, column])
+            reading[:, column] = model.reading_mps2(x[:, column])
+        return SimulationResult(
+            stamps_ns=stamps,
+            displacement_m=x,
+            velocity_m_per_s=v,
+            capacitance_f=capacitance,
+            acceleration_mps2=reading,
+        )

@@ -1,0 +1,110 @@
+"""Offline simulation of one axis over many output stamps, vectorized and drift-free.
+
+The input is cut into its linear segments. The state at each segment start follows from the
+previous start by one exact :func:`~mems_accel.dynamics.propagate` over that segment (one
+short loop over segments, not samples); every output sample is then evaluated in one
+vectorized call from the start of the segment it falls in. A constant input over 10^7 samples
+is one segment: its error is the rounding of ``w_n tau`` (about 1e-10 of the static
+displacement at tau = 10 s), with no recurrence to accumulate it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate
+from .errors import CommandError
+from .inputs import InputSegments, IntArray
+
+
+@dataclass(frozen=True)
+class SegmentStates:
+    """An input seen from a start time, with the exact state at every segment start."""
+
+    segments: InputSegments
+    x_m: FloatArray
+    v_m_per_s: FloatArray
+
+
+def segment_states(
+    osc: Oscillator,
+    segments: InputSegments,
+    start_ns: int,
+    *,
+    x0_m: float = 0.0,
+    v0_m_per_s: float = 0.0,
+) -> SegmentStates:
+    """The state at each segment start, from ``(x0, v0)`` at ``start_ns``."""
+    seen = segments.from_time(start_ns)
+    lengths = np.diff(seen.start_ns) / NS_PER_S
+    count = seen.start_ns.size
+    # Per-segment transition, as columns of its affine map (x, v, u0, u1) -> (x, v).
+    free_x = propagate(osc, 1.0, 0.0, 0.0, 0.0, lengths)
+    free_v = propagate(osc, 0.0, 1.0, 0.0, 0.0, lengths)
+    forced = propagate(osc, 0.0, 0.0, seen.force_n[:-1], seen.slope_n_per_s[:-1], lengths)
+    a11, a21 = free_x[0].tolist(), free_x[1].tolist()
+    a12, a22 = free_v[0].tolist(), free_v[1].tolist()
+    f1, f2 = forced[0].tolist(), forced[1].tolist()
+    xs = [x0_m] * count
+    vs = [v0_m_per_s] * count
+    x, v = x0_m, v0_m_per_s
+    for i in range(count - 1):
+        x, v = a11[i] * x + a12[i] * v + f1[i], a21[i] * x + a22[i] * v + f2[i]
+        xs[i + 1] = x
+        vs[i + 1] = v
+    return SegmentStates(seen, np.array(xs), np.array(vs))
+
+
+def evaluate(
+    osc: Oscillator,
+    states: SegmentStates,
+    stamps_ns: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """Displacement [m] and velocity [m/s] at each stamp, all at once.
+
+    Raises
+    ------
+    CommandError
+        A stamp before the start of ``states``.
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    starts = states.segments.start_ns
+    if stamps.size and stamps.min() < starts[0]:
+        message = f'output stamp {stamps.min()} ns is before the simulation start {starts[0]} ns'
+        raise CommandError(message)
+    index = np.searchsorted(starts, stamps, side='right') - 1
+    tau = (stamps - starts[index]) / NS_PER_S
+    return propagate(
+        osc,
+        states.x_m[index],
+        states.v_m_per_s[index],
+        states.segments.force_n[index],
+        states.segments.slope_n_per_s[index],
+        tau,
+    )
+
+
+def simulate_axis(
+    osc: Oscillator,
+    segments: InputSegments,
+    stamps_ns: IntArray | ArrayLike,
+    *,
+    start_ns: int | None = None,
+    x0_m: float = 0.0,
+    v0_m_per_s: float = 0.0,
+) -> tuple[FloatArray, FloatArray]:
+    """Displacement [m] and velocity [m/s] of one axis at ``stamps_ns`` [int ns].
+
+    The state is ``(x0, v0)`` at ``start_ns``, by default the earlier of the first output
+    stamp and the first input breakpoint (the proof mass at rest before any input).
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    if start_ns is None:
+        candidates = [int(stamps.min())] if stamps.size else []
+        candidates += [int(segments.start_ns[0])] if segments.start_ns.size else []
+        start_ns = min(candidates, default=0)
+    states = segment_states(osc, segments, start_ns, x0_m=x0_m, v0_m_per_s=v0_m_per_s)
+    return evaluate(osc, states, stamps)

@@ -1,0 +1,36 @@
+"""Install script for the mems_accel ament_python package."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'mems_accel'
+
+# Executables named in INTERFACE.md; each is `ros2 run mems_accel NAME` and `.venv/bin/NAME`.
+EXECUTABLES = {
+    'design': 'mems_accel.cli.design:main',
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=[PACKAGE, f'{PACKAGE}.*']),
+    package_data={PACKAGE: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+    ],
+    # numpy, scipy, rosbags and rclpy come from requirements.txt (venv) or the ROS
+    # distribution (colcon); they are deliberately not install_requires.
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='mems_accel maintainers',
+    maintainer_email='maintainers@mems-accel.dev',
+    description='Virtual CMOS-MEMS capacitive accelerometer for ROS 2',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    entry_points={
+        'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
+    },
+)
