@@ -5,11 +5,8 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3.10 python3; do \
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-CORE := mems_accel/__init__.py mems_accel/errors.py mems_accel/constants.py \
-	mems_accel/geometry.py mems_accel/params.py mems_accel/model.py mems_accel/dynamics.py \
-	mems_accel/inputs.py mems_accel/simulate.py mems_accel/closed_form.py \
-	mems_accel/sensor.py mems_accel/design.py mems_accel/cli
-
+# The core: everything but the ROS side (mems_accel/ros/), type-checked --strict.
+CORE := mems_accel
 .PHONY: test lint typecheck pytest demo bench clean venv
 
 venv: $(STAMP)
@@ -28,7 +25,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check mems_accel test bench
 
 typecheck: $(STAMP)
-	$(BIN)/mypy --strict $(CORE)
+	$(BIN)/mypy --strict $(CORE) --exclude 'mems_accel/ros/'
 
 pytest: $(STAMP)
 	$(BIN)/python -m pytest -q

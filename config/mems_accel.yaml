@@ -20,6 +20,7 @@ mems_accel:
     quality_factor: 0.0               # > 0: b = sqrt(k m) / Q instead
     # Sense capacitor (the paper gives none: project defaults, see README)
     rest_gap_m: 2.0e-06
+    contact_gap_m: 1.0e-08            # left on a stop: the stops are at x = +-(d0 - this)
     electrode_area_m2: 0.0            # 0: the proof-mass face a^2
     temperature_k: 300.0
     input_hold: zoh                   # zoh (steps exact) | foh (ramps exact)

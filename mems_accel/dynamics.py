@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -30,6 +31,11 @@ Regime = Literal['undamped', 'underdamped', 'critical', 'overdamped']
 
 #: Nanoseconds per second; time is integer nanoseconds everywhere, seconds only for tau.
 NS_PER_S = 1_000_000_000
+
+#: Below this many time constants (|fastest pole| tau) the forced responses are summed as
+#: power series: their closed forms lose (|p| tau)^-2 of precision to cancellation there.
+SERIES_LIMIT = 1.0
+_SERIES_TERMS = 28
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,7 +56,7 @@ class Oscillator:
     mass_kg: float
     damping_n_s_per_m: float = 0.0
 
-    @property
+    @cached_property
     def natural_frequency_rad_per_s(self) -> float:
         """``w_n = sqrt(k / m)`` [rad/s]."""
         return math.sqrt(self.stiffness_n_per_m / self.mass_kg)
@@ -60,7 +66,7 @@ class Oscillator:
         """``f_n = w_n / (2 pi)`` [Hz]."""
         return self.natural_frequency_rad_per_s / (2.0 * math.pi)
 
-    @property
+    @cached_property
     def decay_rate_per_s(self) -> float:
         """``sigma = b / (2 m)`` [1/s]."""
         return self.damping_n_s_per_m / (2.0 * self.mass_kg)
@@ -77,14 +83,14 @@ class Oscillator:
             return None
         return math.sqrt(self.stiffness_n_per_m * self.mass_kg) / self.damping_n_s_per_m
 
-    @property
+    @cached_property
     def damped_frequency_squared(self) -> float:
         """``w_d^2 = w_n^2 - sigma^2`` [rad^2/s^2], as ``(w_n - sigma)(w_n + sigma)``."""
         wn = self.natural_frequency_rad_per_s
         sigma = self.decay_rate_per_s
         return (wn - sigma) * (wn + sigma)
 
-    @property
+    @cached_property
     def damped_frequency_rad_per_s(self) -> float | None:
         """``w_d`` [rad/s]; None unless underdamped (or undamped)."""
         wd2 = self.damped_frequency_squared
@@ -100,7 +106,7 @@ class Oscillator:
             return 'underdamped'
         return 'critical' if wd2 == 0.0 else 'overdamped'
 
-    @property
+    @cached_property
     def poles_per_s(self) -> tuple[complex, complex]:
         """The roots of ``m s^2 + b s + k`` [1/s]."""
         sigma = self.decay_rate_per_s
@@ -111,6 +117,30 @@ class Oscillator:
         gamma = math.sqrt(-wd2)
         return complex(-(self.natural_frequency_rad_per_s**2) / (sigma + gamma)), complex(
             -sigma - gamma
+        )
+
+    @cached_property
+    def fastest_pole_per_s(self) -> float:
+        """The largest pole magnitude [1/s]: ``w_n`` unless overdamped."""
+        return max(abs(pole) for pole in self.poles_per_s)
+
+    @cached_property
+    def series_coefficients(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Taylor coefficients of ``j1 / tau^2`` and ``j2 / tau^3``, highest power first.
+
+        ``hs = sum a_n tau^n / n!`` with ``a_0 = 0, a_1 = 1``,
+        ``a_(n+2) = -2 sigma a_(n+1) - w_n^2 a_n``; ``j1 = sum a_n tau^(n+1) / (n+1)!``,
+        ``j2 = sum a_n tau^(n+2) / (n+2)!``.
+        """
+        sigma = self.decay_rate_per_s
+        wn2 = self.natural_frequency_rad_per_s**2
+        a = [0.0, 1.0]
+        for _ in range(_SERIES_TERMS):
+            a.append(-2.0 * sigma * a[-1] - wn2 * a[-2])
+        top = range(_SERIES_TERMS, 0, -1)
+        return (
+            tuple(a[n] / math.factorial(n + 1) for n in top),
+            tuple(a[n] / math.factorial(n + 2) for n in top),
         )
 
 
@@ -141,12 +171,6 @@ def modes(osc: Oscillator, tau_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
     return slow * (1.0 + fast), slow * -np.expm1(-2.0 * gamma * tau) / gamma
 
 
-#: Below this many time constants (|fastest pole| tau) the forced responses are summed as
-#: power series: their closed forms lose (|p| tau)^-2 of precision to cancellation there.
-SERIES_LIMIT = 1.0
-_SERIES_TERMS = 28
-
-
 def forced_modes(
     osc: Oscillator,
     tau_s: ArrayLike,
@@ -167,24 +191,15 @@ def forced_modes(
     hc, hs = modes(osc, tau) if free is None else free
     j1 = (1.0 - hc - sigma * hs) / wn2
     j2 = (tau - 2.0 * sigma * j1 - hs) / wn2
-    small = np.abs(tau) * _fastest_pole_per_s(osc) < SERIES_LIMIT
+    small = np.abs(tau) * osc.fastest_pole_per_s < SERIES_LIMIT
     if np.any(small):
-        a = [0.0, 1.0]
-        for _ in range(_SERIES_TERMS):
-            a.append(-2.0 * sigma * a[-1] - wn2 * a[-2])
+        c1, c2 = osc.series_coefficients
         t = tau[small]
-        # j1 = tau^2 sum_(n>=1) a_n tau^(n-1) / (n+1)!; j2 the same with (n+2)!.
-        c1 = [a[n] / math.factorial(n + 1) for n in range(_SERIES_TERMS, 0, -1)]
-        c2 = [a[n] / math.factorial(n + 2) for n in range(_SERIES_TERMS, 0, -1)]
         j1 = np.where(small, 0.0, j1)
         j2 = np.where(small, 0.0, j2)
         j1[small] = t * t * np.polyval(c1, t)
         j2[small] = t * t * t * np.polyval(c2, t)
     return j1, j2
-
-
-def _fastest_pole_per_s(osc: Oscillator) -> float:
-    return max(abs(pole) for pole in osc.poles_per_s)
 
 
 def propagate(
@@ -222,6 +237,53 @@ def propagate(
         + v0 * (hc - sigma * hs)
         + (u0 * hs + u1 * j1)
     )
+    return x, v
+
+
+def propagate_scalar(
+    osc: Oscillator,
+    x0_m: float,
+    v0_m_per_s: float,
+    force_n: float,
+    slope_n_per_s: float,
+    tau_s: float,
+) -> tuple[float, float]:
+    """:func:`propagate` for one instant, in plain floats (the live node's hot path).
+
+    The same formulas as the vectorized functions, term for term; a test holds the two to
+    agree within a few ulp over the regimes.
+    """
+    sigma = osc.decay_rate_per_s
+    wn2 = osc.natural_frequency_rad_per_s**2
+    wd2 = osc.damped_frequency_squared
+    if wd2 > 0.0:
+        wd = math.sqrt(wd2)
+        decay = math.exp(-sigma * tau_s) if sigma else 1.0
+        hc = decay * math.cos(wd * tau_s)
+        hs = decay * math.sin(wd * tau_s) / wd
+    elif wd2 == 0.0:
+        hc = math.exp(-sigma * tau_s)
+        hs = hc * tau_s
+    else:
+        gamma = math.sqrt(-wd2)
+        slow = 0.5 * math.exp(-(wn2 / (sigma + gamma)) * tau_s)
+        hc = slow * (1.0 + math.exp(-2.0 * gamma * tau_s))
+        hs = slow * -math.expm1(-2.0 * gamma * tau_s) / gamma
+    if abs(tau_s) * osc.fastest_pole_per_s < SERIES_LIMIT:
+        c1, c2 = osc.series_coefficients
+        p1 = p2 = 0.0
+        for a1, a2 in zip(c1, c2, strict=True):
+            p1 = p1 * tau_s + a1
+            p2 = p2 * tau_s + a2
+        j1 = tau_s * tau_s * p1
+        j2 = tau_s * tau_s * tau_s * p2
+    else:
+        j1 = (1.0 - hc - sigma * hs) / wn2
+        j2 = (tau_s - 2.0 * sigma * j1 - hs) / wn2
+    u0 = force_n / osc.mass_kg
+    u1 = slope_n_per_s / osc.mass_kg
+    x = x0_m * (hc + sigma * hs) + v0_m_per_s * hs + u0 * j1 + u1 * j2
+    v = -x0_m * (wn2 * hs) + v0_m_per_s * (hc - sigma * hs) + (u0 * hs + u1 * j1)
     return x, v
 
 

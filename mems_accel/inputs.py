@@ -69,6 +69,8 @@ class InputSegments:
         Consecutive held segments with the same force are merged: the simulation then
         evaluates a long constant input from its own start, as one closed form.
         """
+        if self.start_ns.size and self.start_ns[0] == start_ns:
+            return self  # already seen from there (from_time's own output, say)
         later = self.start_ns > start_ns
         stamps = np.concatenate([[np.int64(start_ns)], self.start_ns[later]])
         force, slope = self.at(stamps)
@@ -77,7 +79,13 @@ class InputSegments:
         return InputSegments(stamps[keep], force[keep], slope[keep])
 
 
-def hold_commands(stamps_ns: ArrayLike, values: ArrayLike, hold: InputHold) -> InputSegments:
+def hold_commands(
+    stamps_ns: ArrayLike,
+    values: ArrayLike,
+    hold: InputHold,
+    *,
+    extrapolate: bool = False,
+) -> InputSegments:
     """The input that a stream of commands describes, for one axis.
 
     Parameters
@@ -90,6 +98,9 @@ def hold_commands(stamps_ns: ArrayLike, values: ArrayLike, hold: InputHold) -> I
     hold
         ``'zoh'``: each value holds until the next stamp. ``'foh'``: linear between
         consecutive commands, held after the last.
+    extrapolate
+        With ``'foh'``: after the last command, go on with the slope of the last two (the
+        live node's prediction while the next command is unknown) instead of holding.
 
     Raises
     ------
@@ -115,4 +126,6 @@ def hold_commands(stamps_ns: ArrayLike, values: ArrayLike, hold: InputHold) -> I
     slope = np.zeros(value.size)
     if hold == 'foh' and value.size > 1:
         slope[:-1] = np.diff(value) / (np.diff(stamps) / NS_PER_S)
+        if extrapolate:
+            slope[-1] = slope[-2]
     return InputSegments(stamps, value, slope)

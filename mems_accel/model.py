@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Final, TypeVar
 
 from . import geometry
@@ -41,6 +42,8 @@ class AxisModel:
         k [N/m], m [kg], b [N s/m].
     rest_gap_m, electrode_area_m2
         Sense gap d0 [m] and electrode area A [m^2] of the parallel plate.
+    contact_gap_m
+        Gap left at contact [m]: the stops are at ``x = +-(d0 - contact_gap_m)``.
     temperature_k
         Temperature for the Brownian noise [K].
     stiffness_source
@@ -52,13 +55,14 @@ class AxisModel:
     proof_mass_kg: float
     damping_n_s_per_m: float
     rest_gap_m: float
+    contact_gap_m: float
     electrode_area_m2: float
     temperature_k: float
     stiffness_source: str
     mass_source: str
     bending: geometry.Bending
 
-    @property
+    @cached_property
     def oscillator(self) -> Oscillator:
         """The mechanical part (k, m, b) that :mod:`mems_accel.dynamics` integrates."""
         return Oscillator(
@@ -66,6 +70,11 @@ class AxisModel:
             mass_kg=self.proof_mass_kg,
             damping_n_s_per_m=self.damping_n_s_per_m,
         )
+
+    @property
+    def stop_m(self) -> float:
+        """Travel to either stop, ``d0 - contact_gap`` [m]."""
+        return self.rest_gap_m - self.contact_gap_m
 
     @property
     def sensitivity_m_per_mps2(self) -> float:
@@ -143,12 +152,19 @@ def _axis(params: SensorParams, axis: str, mass: float, area: float) -> AxisMode
         b = math.sqrt(k * m) / params.quality_factor
     else:
         b = params.damping_n_s_per_m
+    gap = override.rest_gap_m or params.rest_gap_m
+    if params.contact_gap_m >= gap:
+        name = f'{axis}.rest_gap_m' if override.rest_gap_m else 'rest_gap_m'
+        raise ParameterError(
+            name, f'{gap:g} m must exceed contact_gap_m = {params.contact_gap_m:g} m'
+        )
     return AxisModel(
         axis=axis,
         stiffness_n_per_m=k,
         proof_mass_kg=m,
         damping_n_s_per_m=b,
-        rest_gap_m=override.rest_gap_m or params.rest_gap_m,
+        rest_gap_m=gap,
+        contact_gap_m=params.contact_gap_m,
         electrode_area_m2=override.electrode_area_m2 or area,
         temperature_k=params.temperature_k,
         stiffness_source='geometry' if override.stiffness_n_per_m is None else 'override',

@@ -209,8 +209,16 @@ _DEVICE: Final = (
         unit='m',
         minimum=1.0e-9,
         maximum=1.0e-3,
-        description='sense gap d0 at rest; the proof mass stops at the electrode '
-        'when x reaches it',
+        description='sense gap d0 at rest',
+    ),
+    ParamSpec(
+        name='contact_gap_m',
+        default=1.0e-8,
+        unit='m',
+        minimum=1.0e-10,
+        maximum=1.0e-4,
+        description='gap left when the proof mass rests on a stop (insulator, dimples): '
+        'the stops are at x = +-(d0 - contact_gap_m)',
     ),
     ParamSpec(
         name='electrode_area_m2',
@@ -444,6 +452,7 @@ class SensorParams:
     damping_n_s_per_m: float = 0.0
     quality_factor: float = 0.0
     rest_gap_m: float = 2.0e-6
+    contact_gap_m: float = 1.0e-8
     electrode_area_m2: float = 0.0
     temperature_k: float = 300.0
     input_hold: InputHold = 'zoh'

@@ -26,7 +26,8 @@ from .errors import CommandError
 from .inputs import InputSegments, IntArray, hold_commands
 from .model import AxisModel, build_axes
 from .params import InputHold, SensorParams, load_parameter_file, parse_assignments
-from .simulate import simulate_axis
+from .simulate import simulate_axis_with_stops
+from .trajectory import ContactEvent
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,8 @@ class SimulationResult:
         Sense capacitance ``eps0 A / (d0 - x)`` [F].
     acceleration_mps2
         The statically calibrated reading ``(k / m) x`` [m/s^2] (the Imu value).
+    contacts
+        Per axis, every time the proof mass reached a stop.
     """
 
     stamps_ns: IntArray
@@ -60,6 +63,7 @@ class SimulationResult:
     velocity_m_per_s: FloatArray
     capacitance_f: FloatArray
     acceleration_mps2: FloatArray
+    contacts: dict[str, tuple[ContactEvent, ...]]
 
 
 class Sensor:
@@ -123,8 +127,8 @@ class Sensor:
 
         The proof mass is at rest at ``start_ns`` (default: the first output stamp or
         command, whichever is earlier). ``hold`` defaults to ``params.input_hold``.
-        Contact with the electrode is not modelled here: check
-        ``displacement_m`` against each axis's ``rest_gap_m``.
+        The proof mass stops at ``+-(rest_gap_m - contact_gap_m)`` (see
+        :mod:`mems_accel.trajectory`); ``contacts`` lists when it reached a stop.
         """
         stamps = np.asarray(stamps_ns)
         if stamps.ndim != 1 or (stamps.size and not np.issubdtype(stamps.dtype, np.integer)):
@@ -139,11 +143,13 @@ class Sensor:
         v = np.zeros_like(x)
         capacitance = np.zeros_like(x)
         reading = np.zeros_like(x)
+        contacts = {}
         for column, axis in enumerate(AXES):
             model = self.axes[axis]
-            x[:, column], v[:, column] = simulate_axis(
-                model.oscillator, segments[axis], stamps, start_ns=start_ns
+            run = simulate_axis_with_stops(
+                model.oscillator, model.stop_m, segments[axis], stamps, start_ns=start_ns
             )
+            x[:, column], v[:, column], contacts[axis] = run.x_m, run.v_m_per_s, run.contacts
             capacitance[:, column] = model.capacitance_f(x[:, column])
             reading[:, column] = model.reading_mps2(x[:, column])
         return SimulationResult(
@@ -152,4 +158,5 @@ class Sensor:
             velocity_m_per_s=v,
             capacitance_f=capacitance,
             acceleration_mps2=reading,
+            contacts=contacts,
         )

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate
 from .errors import CommandError
 from .inputs import InputSegments, IntArray
+from .trajectory import AxisTrajectory, ContactEvent, contact_bound
 
 
 @dataclass(frozen=True)
@@ -108,3 +109,62 @@ def simulate_axis(
         start_ns = min(candidates, default=0)
     states = segment_states(osc, segments, start_ns, x0_m=x0_m, v0_m_per_s=v0_m_per_s)
     return evaluate(osc, states, stamps)
+
+
+@dataclass(frozen=True)
+class AxisRun:
+    """One axis simulated with its end stops: samples and the contacts between them."""
+
+    x_m: FloatArray
+    v_m_per_s: FloatArray
+    contacts: tuple[ContactEvent, ...]
+
+
+def simulate_axis_with_stops(
+    osc: Oscillator,
+    gap_m: float,
+    segments: InputSegments,
+    stamps_ns: IntArray | ArrayLike,
+    *,
+    start_ns: int,
+) -> AxisRun:
+    """Like :func:`simulate_axis` from rest at ``start_ns``, with the stops at ``+-gap_m``.
+
+    Fast path: when a bound on ``|x|`` over every input segment stays inside the gap, no
+    contact is possible and the drift-free vectorized evaluation is the answer. Otherwise
+    :class:`~mems_accel.trajectory.AxisTrajectory` walks the segments, finds every contact
+    and release, and the samples are evaluated (vectorized) from the start of their piece.
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    states = segment_states(osc, segments, start_ns)
+    seen = states.segments
+    lengths = np.diff(seen.start_ns) / NS_PER_S
+    end = max(int(stamps.max()) if stamps.size else start_ns, int(seen.start_ns[-1]))
+    lengths = np.append(lengths, (end - int(seen.start_ns[-1])) / NS_PER_S)
+    bounds = contact_bound(
+        osc, states.x_m, states.v_m_per_s, seen.force_n, seen.slope_n_per_s, 0.0, lengths
+    )
+    if float(bounds.max(initial=0.0)) <= gap_m:
+        x, v = evaluate(osc, states, stamps)
+        return AxisRun(x, v, ())
+    trajectory = AxisTrajectory(osc, gap_m, segments, start_ns, record=True)
+    trajectory.state_at(end)
+    pieces = trajectory.pieces
+    base = np.array([p.base_ns for p in pieces], dtype=np.int64)
+    offset = np.array([p.offset_s for p in pieces])
+    keys = base + np.ceil(offset * NS_PER_S).astype(np.int64)
+    index = np.searchsorted(keys, stamps, side='right') - 1
+    if stamps.size and index.min() < 0:
+        raise CommandError(f'output stamp {stamps.min()} ns is before the start {start_ns} ns')
+    tau = (stamps - base[index]) / NS_PER_S - offset[index]
+    field = np.array(
+        [
+            [p.state.x_m, p.state.v_m_per_s, p.force_n, p.slope_n_per_s, p.state.stop]
+            for p in pieces
+        ]
+    )[index]
+    x, v = propagate(osc, field[:, 0], field[:, 1], field[:, 2], field[:, 3], tau)
+    stop = field[:, 4]
+    x = np.where(stop != 0, stop * gap_m, np.clip(x, -gap_m, gap_m))
+    v = np.where(stop != 0, 0.0, v)
+    return AxisRun(x, v, tuple(trajectory.contacts))

@@ -68,3 +68,14 @@ def test_bad_output_stamps_are_refused() -> None:
         Sensor().simulate([0.0, 1.5])
     with pytest.raises(CommandError, match='before the simulation start'):
         Sensor().simulate([0, 10], accel_mps2=Commands([5], [[1.0, 0, 0]]), start_ns=5)
+
+
+def test_the_api_honours_the_stops() -> None:
+    sensor = Sensor()
+    model = sensor.axes['z']
+    accel = 1.5 * model.stop_m / model.sensitivity_m_per_mps2  # 1.5x the static travel on z
+    stamps = np.arange(0, 3_000_000, 1_000)
+    result = sensor.simulate(stamps, accel_mps2=Commands([0], [[0.0, 0.0, accel]]))
+    assert result.displacement_m[:, 2].max() == model.stop_m
+    assert len(result.contacts['z']) == 1 and result.contacts['x'] == ()
+    assert np.all(np.isfinite(result.capacitance_f))

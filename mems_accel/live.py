@@ -1,0 +1,271 @@
+"""The live sensor: commands arriving in real time, samples evaluated on the clock.
+
+:class:`LiveSensor` holds no ROS types (the node feeds it integer-nanosecond times and plain
+values), so its behaviour is tested without a graph. It keeps:
+
+- an *anchor*: the exact state of every axis at ``anchor_ns``, no later than
+  ``now - max_command_latency``, and the commands from there on;
+- a trajectory per axis from the anchor, evaluated forward at each sample.
+
+A command acts from its header stamp. When it arrives after samples past its stamp were
+published, the trajectories are rebuilt from the anchor with the command in place
+("re-propagated from the stamp"): what was published stays published, and every later sample
+is what the model gives with the command acting from its stamp. A stamp older than the window
+or in the future acts on arrival instead and is counted. A zero stamp means "now".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+from .constants import AXES
+from .dynamics import NS_PER_S
+from .inputs import InputSegments, hold_commands
+from .model import AxisModel
+from .params import InputHold
+from .trajectory import AxisState, AxisTrajectory
+
+CommandKind = Literal['accel', 'force']
+Outcome = Literal['applied', 'late', 'future', 'rejected']
+
+#: Commands kept before the anchor per stream: enough for a first-order hold's slope.
+_HISTORY = 2
+
+
+@dataclass(frozen=True)
+class Sample:
+    """The sensor at one instant, per axis (x, y, z)."""
+
+    stamp_ns: int
+    displacement_m: tuple[float, float, float]
+    velocity_m_per_s: tuple[float, float, float]
+    capacitance_f: tuple[float, float, float]
+    acceleration_mps2: tuple[float, float, float]
+    at_stop: tuple[int, int, int]
+
+
+@dataclass
+class Counters:
+    """What the diagnostics report; counts since start."""
+
+    applied: int = 0
+    late: int = 0
+    future: int = 0
+    rejected: int = 0
+    contacts: int = 0
+    last_rejection: str = ''
+    last_impact_speed_m_per_s: float = 0.0
+    per_axis_contacts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(AXES, 0))
+
+
+class LiveSensor:
+    """Exact real-time model of the three axes, with late commands and end stops.
+
+    Parameters
+    ----------
+    axes
+        The per-axis models (``Sensor.axes``).
+    start_ns
+        The first instant [int ns]; the proof mass is at rest there.
+    hold
+        ``'zoh'`` or ``'foh'``. A live first-order hold cannot know the next command: after
+        the newest command it extrapolates the slope of the last two, and when the next one
+        arrives the segment between them is re-propagated with the true slope (exact when
+        the command period is within ``max_command_latency_ns``).
+    max_command_latency_ns
+        How far in the past a command's stamp may lie and still act from its stamp.
+    """
+
+    def __init__(
+        self,
+        axes: dict[str, AxisModel],
+        *,
+        start_ns: int,
+        hold: InputHold = 'zoh',
+        max_command_latency_ns: int = 5_000_000,
+    ) -> None:
+        self.axes = dict(axes)
+        self.hold: InputHold = hold
+        self.max_command_latency_ns = max_command_latency_ns
+        self.counters = Counters()
+        self._commands: dict[CommandKind, list[tuple[int, tuple[float, float, float]]]] = {
+            'accel': [],
+            'force': [],
+        }
+        self._anchor_ns = start_ns
+        self._anchor_states = {axis: AxisState(0.0, 0.0) for axis in AXES}
+        self._last_ns = start_ns
+        self._now_ns = start_ns
+        self._segments: dict[str, InputSegments] = {}
+        self._trajectories: dict[str, AxisTrajectory] = {}
+        self._trailing: dict[str, AxisTrajectory] = {}
+        self._rebuild()
+
+    @property
+    def last_sample_ns(self) -> int:
+        """The latest instant evaluated."""
+        return self._last_ns
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def command(
+        self,
+        kind: CommandKind,
+        stamp_ns: int,
+        values: Sequence[float],
+        *,
+        now_ns: int,
+    ) -> Outcome:
+        """Apply an acceleration [m/s^2] or force [N] command (x, y, z) stamped ``stamp_ns``.
+
+        Returns how it was taken; a rejected command (non-finite values, or one that would
+        drive the state non-finite) changes nothing.
+        """
+        self._now_ns = max(self._now_ns, now_ns)
+        now = self._now_ns
+        triple = tuple(float(value) for value in values)
+        if len(triple) != len(AXES) or not all(math.isfinite(value) for value in triple):
+            return self._reject(f'{kind} command {triple} is not three finite numbers')
+        outcome: Outcome = 'applied'
+        if stamp_ns == 0:
+            stamp_ns = now
+        elif stamp_ns > now:
+            outcome, stamp_ns = 'future', now
+        elif stamp_ns < now - self.max_command_latency_ns:
+            outcome, stamp_ns = 'late', now
+        saved = (
+            self._anchor_ns,
+            dict(self._anchor_states),
+            {key: list(value) for key, value in self._commands.items()},
+            self._trajectories,
+            self._trailing,
+        )
+        self._advance_anchor(min(stamp_ns, now - self.max_command_latency_ns))
+        stamp_ns = max(stamp_ns, self._anchor_ns)
+        stream = self._commands[kind]
+        stream.append((stamp_ns, (triple[0], triple[1], triple[2])))
+        stream.sort(key=lambda item: item[0])
+        self._rebuild()
+        if not self._finite_at(max(self._last_ns, stamp_ns)):
+            (
+                self._anchor_ns,
+                self._anchor_states,
+                self._commands,
+                self._trajectories,
+                self._trailing,
+            ) = saved
+            return self._reject(f'{kind} command {triple} would drive the state non-finite')
+        self.counters.applied += 1
+        if outcome == 'late':
+            self.counters.late += 1
+        elif outcome == 'future':
+            self.counters.future += 1
+        return outcome
+
+    def _reject(self, reason: str) -> Outcome:
+        self.counters.rejected += 1
+        self.counters.last_rejection = reason
+        return 'rejected'
+
+    def _finite_at(self, t_ns: int) -> bool:
+        states = [self._trajectories[axis].state_at(t_ns) for axis in AXES]
+        return all(math.isfinite(s.x_m) and math.isfinite(s.v_m_per_s) for s in states)
+
+    # -- model changes ----------------------------------------------------------------------
+
+    def reconfigure(self, axes: dict[str, AxisModel], hold: InputHold) -> None:
+        """Switch to new axis models and hold at the last sample, with no jump in the state."""
+        states = {axis: self._trajectories[axis].state_at(self._last_ns) for axis in AXES}
+        self._anchor_ns = self._last_ns
+        self._anchor_states = states
+        self._trim()
+        self.axes = dict(axes)
+        self.hold = hold
+        self._rebuild()
+
+    # -- samples ----------------------------------------------------------------------------
+
+    def sample(self, t_ns: int) -> Sample:
+        """The sensor at ``t_ns`` (non-decreasing from call to call)."""
+        t_ns = max(t_ns, self._last_ns)
+        self._last_ns = t_ns
+        self._now_ns = max(self._now_ns, t_ns)
+        x, v, c, a, stop = [], [], [], [], []
+        before = sum(len(self._trajectories[axis].contacts) for axis in AXES)
+        for axis in AXES:
+            model = self.axes[axis]
+            trajectory = self._trajectories[axis]
+            known = len(trajectory.contacts)
+            state = trajectory.state_at(t_ns)
+            for event in trajectory.contacts[known:]:
+                self.counters.per_axis_contacts[axis] += 1
+                self.counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
+            x.append(state.x_m)
+            v.append(state.v_m_per_s)
+            c.append(model.capacitance_f(state.x_m))
+            a.append(model.reading_mps2(state.x_m))
+            stop.append(state.stop)
+        after = sum(len(self._trajectories[axis].contacts) for axis in AXES)
+        self.counters.contacts += after - before
+        return Sample(
+            t_ns,
+            (x[0], x[1], x[2]),
+            (v[0], v[1], v[2]),
+            (c[0], c[1], c[2]),
+            (a[0], a[1], a[2]),
+            (stop[0], stop[1], stop[2]),
+        )
+
+    # -- internals --------------------------------------------------------------------------
+
+    def _advance_anchor(self, target_ns: int) -> None:
+        """Move the anchor forward to ``target_ns`` (never back, never past the samples)."""
+        target_ns = min(target_ns, self._last_ns)
+        if target_ns <= self._anchor_ns:
+            return
+        self._anchor_states = {axis: self._trailing[axis].state_at(target_ns) for axis in AXES}
+        self._anchor_ns = target_ns
+        self._trim()
+
+    def _trim(self) -> None:
+        for kind, stream in self._commands.items():
+            before = [item for item in stream if item[0] <= self._anchor_ns]
+            after = [item for item in stream if item[0] > self._anchor_ns]
+            self._commands[kind] = before[-_HISTORY:] + after
+
+    def _rebuild(self) -> None:
+        segments = {axis: InputSegments.empty() for axis in AXES}
+        for kind, stream in self._commands.items():
+            if not stream:
+                continue
+            stamps = [item[0] for item in stream]
+            for column, axis in enumerate(AXES):
+                held = hold_commands(
+                    stamps, [item[1][column] for item in stream], self.hold, extrapolate=True
+                )
+                if kind == 'accel':
+                    held = held.scaled(self.axes[axis].proof_mass_kg)
+                segments[axis] = segments[axis] + held
+        # Two walkers over the same input: one follows the samples, one trails at the anchor
+        # (where late commands may still land) so that moving the anchor costs one step.
+        self._trajectories, self._trailing = (
+            {
+                axis: AxisTrajectory(
+                    self.axes[axis].oscillator,
+                    self.axes[axis].stop_m,
+                    segments[axis],
+                    self._anchor_ns,
+                    self._anchor_states[axis],
+                )
+                for axis in AXES
+            }
+            for _ in range(2)
+        )
+
+
+def seconds_to_ns(seconds: float) -> int:
+    """Seconds to integer nanoseconds, rounded."""
+    return round(seconds * NS_PER_S)

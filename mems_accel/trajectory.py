@@ -1,0 +1,337 @@
+"""Exact motion of one axis with the end stops: contact with the electrode, and release.
+
+The proof mass moves freely between two stops at ``+gap`` (the sense electrode: x > 0 closes
+the gap) and ``-gap`` (a stop of the same clearance on the other side). When it reaches a
+stop it stays there with zero velocity (a perfectly inelastic contact) for as long as the
+applied force pushes it into the stop; it leaves, from rest, when the force falls below
+``k * gap``. Between events the motion is the closed form of :mod:`mems_accel.dynamics`,
+evaluated from the start of its piece, so the stops add no drift.
+
+Contacts are found without stepping the dynamics: a cheap bound on ``|x|`` over the interval
+rules most intervals out; otherwise the interval is scanned at a fraction of the oscillation
+period, extrema are located where the velocity changes sign, and the crossing time is refined
+with Brent's method.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate, propagate_scalar
+from .inputs import InputSegments
+
+Real = float | FloatArray
+
+#: A displacement beyond ``gap * (1 + CONTACT_TOLERANCE)`` counts as reaching the stop.
+CONTACT_TOLERANCE = 1e-12
+_SCAN_CHUNK = 65_536
+
+
+@dataclass(frozen=True)
+class AxisState:
+    """Displacement [m], velocity [m/s] and stop (-1, 0 free, +1 at the electrode)."""
+
+    x_m: float
+    v_m_per_s: float
+    stop: int = 0
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """The proof mass reached a stop at ``base_ns + offset_s`` with ``impact_speed``."""
+
+    base_ns: int
+    offset_s: float
+    side: int
+    impact_speed_m_per_s: float
+
+
+@dataclass(frozen=True)
+class Piece:
+    """Motion from ``base_ns + offset_s`` under ``u = force_n + slope_n_per_s * tau``."""
+
+    base_ns: int
+    offset_s: float
+    state: AxisState
+    force_n: float
+    slope_n_per_s: float
+
+
+def _scan_step_s(osc: Oscillator) -> float:
+    """A step short enough that no two velocity zeros fall in one scan interval."""
+    wd = osc.damped_frequency_rad_per_s
+    if wd is not None:
+        return 0.25 * math.pi / wd
+    return 0.25 / max(abs(pole) for pole in osc.poles_per_s)
+
+
+def _homogeneous_bound(osc: Oscillator) -> tuple[float, float]:
+    """Upper bounds of ``|hc|`` and ``|hs|`` over tau >= 0."""
+    sigma = osc.decay_rate_per_s
+    wd = osc.damped_frequency_rad_per_s
+    if sigma == 0.0:
+        assert wd is not None
+        return 1.0, 1.0 / wd
+    envelope = 1.0 / (math.e * sigma)  # e^(-sigma tau) tau <= 1 / (e sigma)
+    if wd is not None:
+        return 1.0, min(1.0 / wd, envelope)
+    slow = min(abs(pole) for pole in osc.poles_per_s)
+    return 1.0, max(envelope, 1.0 / (math.e * slow))
+
+
+def contact_bound(
+    osc: Oscillator,
+    x0_m: Real,
+    v0_m_per_s: Real,
+    force_n: Real,
+    slope_n_per_s: Real,
+    tau_a_s: Real,
+    tau_b_s: Real,
+) -> FloatArray:
+    """An upper bound of ``|x|`` over ``[tau_a, tau_b]`` of a free piece [m] (broadcasts).
+
+    ``x = x_p(tau) + e0 hc + (e0' + sigma e0) hs`` (see :func:`~mems_accel.dynamics.propagate`),
+    with the linear particular part bounded at the ends and ``|hc|, |hs|`` by their maxima.
+    """
+    k = osc.stiffness_n_per_m
+    x_start = (force_n - osc.damping_n_s_per_m * slope_n_per_s / k) / k
+    v_part = slope_n_per_s / k
+    e0 = x0_m - x_start
+    de0 = v0_m_per_s - v_part
+    ends = np.maximum(np.abs(x_start + v_part * tau_a_s), np.abs(x_start + v_part * tau_b_s))
+    sigma = osc.decay_rate_per_s
+    wd = osc.damped_frequency_rad_per_s
+    if wd is not None:  # e0 hc + c1 hs = A e^(-sigma tau) cos(w_d tau - phi)
+        amplitude = np.hypot(e0, (de0 + sigma * e0) / wd) * np.exp(-sigma * tau_a_s)
+        return np.asarray(ends + amplitude, dtype=np.float64)
+    bound_c, bound_s = _homogeneous_bound(osc)
+    homogeneous = np.abs(e0) * bound_c + np.abs(de0 + sigma * e0) * bound_s
+    return np.asarray(ends + homogeneous, dtype=np.float64)
+
+
+class AxisTrajectory:
+    """The exact motion of one axis under a piecewise-linear input, evaluated forward.
+
+    Parameters
+    ----------
+    osc
+        The axis's k, m, b.
+    gap_m
+        Clearance to each stop [m].
+    segments
+        The force on the proof mass (:class:`~mems_accel.inputs.InputSegments`).
+    start_ns
+        When ``state`` holds [int ns].
+    state
+        The state at ``start_ns`` (at rest, free, by default).
+    record
+        Keep every piece (for vectorized evaluation of many samples afterwards).
+    """
+
+    def __init__(
+        self,
+        osc: Oscillator,
+        gap_m: float,
+        segments: InputSegments,
+        start_ns: int,
+        state: AxisState | None = None,
+        *,
+        record: bool = False,
+    ) -> None:
+        self.osc = osc
+        self.gap_m = gap_m
+        self._segments = segments.from_time(start_ns)
+        self._next = 1  # index of the next breakpoint in self._segments
+        self.contacts: list[ContactEvent] = []
+        self.pieces: list[Piece] = []
+        self._record = record
+        force, slope = self._segments.force_n[0], self._segments.slope_n_per_s[0]
+        self._start(Piece(start_ns, 0.0, state or AxisState(0.0, 0.0), float(force), float(slope)))
+
+    # -- the current piece ------------------------------------------------------------------
+
+    def _start(self, piece: Piece) -> None:
+        x = piece.state.x_m
+        if piece.state.stop == 0 and abs(x) > self.gap_m * (1.0 + CONTACT_TOLERANCE):
+            side = 1 if x > 0 else -1  # started beyond a stop: it is at the stop
+            piece = Piece(
+                piece.base_ns,
+                piece.offset_s,
+                AxisState(side * self.gap_m, 0.0, side),
+                piece.force_n,
+                piece.slope_n_per_s,
+            )
+        self._piece = piece
+        self._scanned_s = 0.0  # tau up to which the free piece is known to be contact-free
+        if self._record:
+            self.pieces.append(piece)
+
+    def _tau(self, t_ns: int) -> float:
+        return (t_ns - self._piece.base_ns) / NS_PER_S - self._piece.offset_s
+
+    def _evaluate(self, tau: float) -> AxisState:
+        piece = self._piece
+        if piece.state.stop:
+            return piece.state
+        x, v = self._x(piece, tau)
+        limit = self.gap_m
+        return AxisState(min(max(x, -limit), limit), v)
+
+    def _continue_at(self, tau: float, state: AxisState) -> None:
+        piece = self._piece
+        offset = piece.offset_s + tau
+        whole = math.floor(offset * NS_PER_S)
+        self._start(
+            Piece(
+                piece.base_ns + whole,
+                offset - whole / NS_PER_S,
+                state,
+                piece.force_n + piece.slope_n_per_s * tau,
+                piece.slope_n_per_s,
+            )
+        )
+
+    def _run_until(self, end_ns: int) -> None:
+        """Handle every contact and release up to ``end_ns`` (pieces change on the way)."""
+        while True:
+            piece = self._piece
+            tau_end = self._tau(end_ns)
+            side = piece.state.stop
+            if side:
+                release = self._release_tau(piece, side)
+                if release is None or release > tau_end:
+                    return
+                self._continue_at(release, AxisState(side * self.gap_m, 0.0, 0))
+                continue
+            hit = self._first_contact(piece, self._scanned_s, tau_end)
+            if hit is None:
+                self._scanned_s = max(self._scanned_s, tau_end)
+                return
+            tau, side = hit
+            _, v = self._x(piece, tau)
+            self.contacts.append(ContactEvent(piece.base_ns, piece.offset_s + tau, side, abs(v)))
+            self._continue_at(tau, AxisState(side * self.gap_m, 0.0, side))
+
+    def _release_tau(self, piece: Piece, side: int) -> float | None:
+        """When the force stops pushing into the stop (tau, or None: never)."""
+        hold = self.osc.stiffness_n_per_m * self.gap_m  # spring force at the stop
+        push = side * piece.force_n - hold
+        if push < 0.0:
+            return 0.0
+        rate = side * piece.slope_n_per_s
+        if rate >= 0.0:
+            return None
+        return push / -rate
+
+    def _first_contact(self, piece: Piece, tau_a: float, tau_b: float) -> tuple[float, int] | None:
+        """The first tau in (tau_a, tau_b] at which the free piece reaches a stop."""
+        if tau_b <= tau_a:
+            return None
+        osc = self.osc
+        state = piece.state
+        bound = float(
+            contact_bound(
+                osc, state.x_m, state.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau_a, tau_b
+            )
+        )
+        limit = self.gap_m * (1.0 + CONTACT_TOLERANCE)
+        if bound <= limit:
+            return None
+        step = _scan_step_s(osc)
+        count = max(2, math.ceil((tau_b - tau_a) / step) + 1)
+        grid_all = np.linspace(tau_a, tau_b, count)
+        # Between two scan points an extremum rises above the sampled values by at most
+        # A (1 - cos(w_d h)) (oscillation) plus |x_p'| h (ramp); only intervals whose samples
+        # come that close to the stop are refined.
+        wd = osc.damped_frequency_rad_per_s
+        if wd is None:
+            margin = math.inf
+        else:
+            h = (tau_b - tau_a) / (count - 1)
+            margin = (
+                bound * (1.0 - math.cos(min(wd * h, math.pi)))
+                + abs(piece.slope_n_per_s / osc.stiffness_n_per_m) * h
+            )
+        for first in range(0, count - 1, _SCAN_CHUNK):
+            grid = grid_all[first : first + _SCAN_CHUNK + 1]
+            hit = self._scan(piece, grid, limit, margin)
+            if hit is not None:
+                return hit
+        return None
+
+    def _x(self, piece: Piece, tau: float) -> tuple[float, float]:
+        return propagate_scalar(
+            self.osc,
+            piece.state.x_m,
+            piece.state.v_m_per_s,
+            piece.force_n,
+            piece.slope_n_per_s,
+            tau,
+        )
+
+    def _scan(
+        self, piece: Piece, grid: np.ndarray, limit: float, margin: float
+    ) -> tuple[float, int] | None:
+        x, v = propagate(
+            self.osc,
+            piece.state.x_m,
+            piece.state.v_m_per_s,
+            piece.force_n,
+            piece.slope_n_per_s,
+            grid,
+        )
+        outside = np.abs(x[1:]) > limit
+        near = np.maximum(np.abs(x[:-1]), np.abs(x[1:])) + margin > limit
+        turns = (v[:-1] * v[1:] < 0.0) & near
+        for i in np.flatnonzero(outside | turns):
+            lo, hi = float(grid[i]), float(grid[i + 1])
+            if turns[i]:
+                peak = brentq(lambda t: self._x(piece, t)[1], lo, hi, xtol=1e-18)
+                x_peak = self._x(piece, peak)[0]
+                if abs(x_peak) > limit:
+                    hi = peak
+                elif not outside[i]:
+                    continue
+            side = 1 if self._x(piece, hi)[0] > 0 else -1
+            inside = self._inside_after(piece, lo, hi, side)
+            if inside is None:  # it never leaves the stop measurably: contact at once
+                return hi, side
+            tau = brentq(
+                lambda t, s=side: s * self._x(piece, t)[0] - self.gap_m, inside, hi, xtol=1e-18
+            )
+            return float(tau), side
+        return None
+
+    def _inside_after(self, piece: Piece, lo: float, hi: float, side: int) -> float | None:
+        """``lo`` if the mass is inside the gap there, else the first probe after it that is.
+
+        A piece that starts at a stop (just released) is exactly at the gap at ``lo``; the
+        crossing sought is the return, so the bracket must start where it has left.
+        """
+        if side * self._x(piece, lo)[0] < self.gap_m:
+            return lo
+        for fraction in np.geomspace(1e-12, 1.0, 121)[:-1]:
+            probe = lo + (hi - lo) * float(fraction)
+            if side * self._x(piece, probe)[0] < self.gap_m:
+                return probe
+        return None
+
+    # -- public -----------------------------------------------------------------------------
+
+    def state_at(self, t_ns: int) -> AxisState:
+        """The state at ``t_ns``; calls must not go back in time."""
+        starts = self._segments.start_ns
+        while self._next < starts.size and starts[self._next] <= t_ns:
+            boundary = int(starts[self._next])
+            self._run_until(boundary)
+            state = self._evaluate(self._tau(boundary))
+            force = float(self._segments.force_n[self._next])
+            slope = float(self._segments.slope_n_per_s[self._next])
+            self._next += 1
+            self._start(Piece(boundary, 0.0, state, force, slope))
+        self._run_until(t_ns)
+        return self._evaluate(self._tau(t_ns))

@@ -1,0 +1,123 @@
+"""The live model without ROS: commands at their stamps, late and bad ones, no jumps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mems_accel import Sensor
+from mems_accel.closed_form import ramp_response_m, step_response_m
+from mems_accel.live import LiveSensor
+
+SENSOR = Sensor()
+X = SENSOR.axes['x']
+K, M = X.stiffness_n_per_m, X.proof_mass_kg
+T0 = 1_700_000_000_000_000_000  # a realistic ROS time: beyond 2^53 ns, so no float time
+MS = 1_000_000
+
+
+def _step(ts: np.ndarray, t_cmd: int, accel: float, damping: float = 0.0) -> np.ndarray:
+    return step_response_m(
+        np.maximum(ts - t_cmd, 0) / 1e9,
+        force_n=M * accel,
+        stiffness_n_per_m=K,
+        mass_kg=M,
+        damping_n_s_per_m=damping,
+    )
+
+
+def test_a_late_command_acts_from_its_stamp() -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    t_cmd = T0 + 10 * MS
+    stamps, xs = [], []
+    for k in range(40):
+        t = T0 + k * MS + 37  # off-grid, like a jittery timer
+        if k == 13:  # arrives 3 ms after its stamp, within the 5 ms window
+            assert live.command('accel', t_cmd, [100.0, 0.0, 0.0], now_ns=t) == 'applied'
+        sample = live.sample(t)
+        stamps.append(t)
+        xs.append(sample.displacement_m[0])
+    ts = np.array(stamps)
+    expected = _step(ts - T0, t_cmd - T0, 100.0)
+    after = np.arange(40) >= 13
+    assert np.max(np.abs(np.array(xs) - expected)[after]) < 1e-12 * M * 100.0 / K
+    assert np.all(np.array(xs)[:13] == 0.0)  # published before it arrived: at rest
+
+
+@pytest.mark.parametrize(('stamp_offset', 'outcome'), [(-20 * MS, 'late'), (7 * MS, 'future')])
+def test_stamps_outside_the_window_act_on_arrival(stamp_offset: int, outcome: str) -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    now = T0 + 30 * MS
+    live.sample(now)
+    assert live.command('accel', now + stamp_offset, [50.0, 0, 0], now_ns=now) == outcome
+    t = now + 77_000
+    x = live.sample(t).displacement_m[0]
+    assert x == pytest.approx(float(_step(np.array([t - now]), 0, 50.0)[0]), rel=1e-12)
+    assert getattr(live.counters, outcome) == 1
+
+
+def test_zero_stamp_means_now() -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    now = T0 + 3 * MS
+    assert live.command('force', 0, [1e-9, 0, 0], now_ns=now) == 'applied'
+    x = live.sample(now + 50_000).displacement_m[0]
+    assert x == pytest.approx(
+        1e-9 / K * (1 - math.cos(X.oscillator.natural_frequency_rad_per_s * 50e-6)), rel=1e-12
+    )
+
+
+@pytest.mark.parametrize('values', [[math.nan, 0, 0], [0, math.inf, 0], [1e308, 0, 0], [1, 2]])
+def test_bad_commands_change_nothing(values: list[float]) -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    live.command('accel', T0 + MS, [10.0, 0, 0], now_ns=T0 + MS)
+    reference = LiveSensor(SENSOR.axes, start_ns=T0)
+    reference.command('accel', T0 + MS, [10.0, 0, 0], now_ns=T0 + MS)
+    assert live.command('force', T0 + 2 * MS, values, now_ns=T0 + 2 * MS) == 'rejected'
+    assert live.counters.rejected == 1 and live.counters.last_rejection
+    for k in range(3, 9):
+        t = T0 + k * MS
+        assert live.sample(t) == reference.sample(t)
+
+
+def test_live_first_order_hold_follows_a_ramp_exactly() -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0, hold='foh')
+    slope = 1000.0  # m/s^2 per s
+    xs, ts = [], []
+    for k in range(60):
+        t = T0 + k * MS
+        live.command('accel', t, [slope * k * 1e-3, 0, 0], now_ns=t)
+        for sub in range(4):
+            ts.append(t + sub * 250_000)
+            xs.append(live.sample(ts[-1]).displacement_m[0])
+    tau = (np.array(ts) - T0) / 1e9
+    expected = ramp_response_m(tau, slope_n_per_s=M * slope, stiffness_n_per_m=K, mass_kg=M)
+    amplitude = M * slope / (K * X.oscillator.natural_frequency_rad_per_s)
+    # Each command corrects the segment behind it (period 1 ms < 5 ms window), and a ramp's
+    # extrapolation is the ramp: exact but for the first segment, where the slope was unknown.
+    later = tau >= 2e-3
+    assert np.max(np.abs(np.array(xs) - expected)[later]) < 1e-9 * amplitude
+
+
+def test_reconfigure_keeps_the_state_continuous() -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    live.command('accel', T0, [100.0, 0, 0], now_ns=T0)
+    before = live.sample(T0 + 2 * MS + 12_345)
+    damped = Sensor.from_values({'damping_n_s_per_m': 1e-6}).axes
+    live.reconfigure(damped, 'zoh')
+    again = live.sample(T0 + 2 * MS + 12_345)
+    assert again.displacement_m == before.displacement_m
+    assert again.velocity_m_per_s == before.velocity_m_per_s
+    settled = live.sample(T0 + 20 * MS).displacement_m[0]
+    assert settled == pytest.approx(M * 100.0 / K, rel=1e-9)  # now it settles
+
+
+def test_contact_is_counted_and_bounded() -> None:
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    accel = 1.2 * X.rest_gap_m * K / M  # the static displacement would be 1.2 gap
+    live.command('accel', T0, [accel, 0, 0], now_ns=T0)
+    xs = [live.sample(T0 + k * 10_000).displacement_m[0] for k in range(100)]
+    assert max(xs) == X.stop_m  # d0 - contact_gap: C stays finite
+    assert live.counters.contacts == 1 and live.counters.per_axis_contacts['x'] == 1
+    assert live.sample(T0 + 2 * MS).at_stop == (1, 0, 0)

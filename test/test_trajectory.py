@@ -1,0 +1,102 @@
+"""End stops: contact and release against hand results; offline and walker agree."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mems_accel import Sensor
+from mems_accel.dynamics import NS_PER_S, Oscillator, propagate, propagate_scalar
+from mems_accel.inputs import hold_commands
+from mems_accel.simulate import simulate_axis, simulate_axis_with_stops
+from mems_accel.trajectory import AxisTrajectory
+
+X = Sensor().axes['x']
+OSC = X.oscillator
+K, WN, GAP = OSC.stiffness_n_per_m, OSC.natural_frequency_rad_per_s, X.rest_gap_m
+STAMPS = np.arange(0, 2_000_000, 50, dtype=np.int64)  # 2 ms at 20 MHz
+
+
+def test_a_step_beyond_the_gap_stops_at_the_electrode_and_stays() -> None:
+    force = 1.2 * K * GAP  # static 1.2 gap: pushes into the stop for good
+    run = simulate_axis_with_stops(
+        OSC, GAP, hold_commands([0], [force], 'zoh'), STAMPS, start_ns=0
+    )
+    assert run.x_m.max() == GAP  # never past the stop
+    assert len(run.contacts) == 1
+    contact = run.contacts[0]
+    t_contact = math.acos(1 - GAP * K / force) / WN  # (F/k)(1 - cos w t) = gap
+    assert contact.offset_s == pytest.approx(t_contact, rel=1e-12)
+    assert contact.side == 1
+    speed = force / K * WN * math.sin(WN * t_contact)
+    assert contact.impact_speed_m_per_s == pytest.approx(speed, rel=1e-9)
+    after = t_contact < STAMPS / NS_PER_S
+    assert np.all(run.x_m[after] == GAP) and np.all(run.v_m_per_s[after] == 0.0)
+
+
+def test_a_step_that_overshoots_into_the_gap_rebounds_from_rest() -> None:
+    force = 0.6 * K * GAP  # peak would be 1.2 gap; the net force pulls back off the stop
+    run = simulate_axis_with_stops(
+        OSC, GAP, hold_commands([0], [force], 'zoh'), STAMPS, start_ns=0
+    )
+    assert len(run.contacts) == 1  # it then touches the stop only tangentially, at rest
+    t_contact = run.contacts[0].offset_s
+    after = t_contact < STAMPS / NS_PER_S
+    # Released from rest at the gap around x_p = 0.6 gap: swings between gap and 0.2 gap.
+    assert run.x_m[after].min() == pytest.approx(0.2 * GAP, rel=1e-5)
+    assert run.x_m[after].max() == pytest.approx(GAP, rel=1e-5)
+    assert run.x_m.max() <= GAP
+
+
+def test_release_when_a_falling_force_drops_below_k_gap() -> None:
+    force = 2.0 * K * GAP
+    slope = -force / 1e-3  # to zero in 1 ms
+    segments = hold_commands([0, 1_000_000], [force, 0.0], 'foh')
+    trajectory = AxisTrajectory(OSC, GAP, segments, 0, record=True)
+    trajectory.state_at(1_000_000)
+    stops = [(p.offset_s + p.base_ns / NS_PER_S, p.state.stop) for p in trajectory.pieces]
+    release = [t for t, stop in stops if stop == 0 and t > 0]
+    assert release, stops
+    # At the stop u(t) = k gap releases: 2 k gap (1 - t/1 ms) = k gap -> t = 0.5 ms.
+    assert release[0] == pytest.approx(-(force - K * GAP) / slope, rel=1e-12)
+
+
+def test_the_walker_and_the_offline_path_agree() -> None:
+    rng = np.random.default_rng(11)
+    command_stamps = np.sort(rng.integers(0, 2_000_000, 40))
+    forces = rng.uniform(-1.5, 1.5, 40) * K * GAP
+    for hold in ('zoh', 'foh'):
+        segments = hold_commands(command_stamps, forces, hold)
+        run = simulate_axis_with_stops(OSC, GAP, segments, STAMPS[::20], start_ns=0)
+        assert run.contacts, 'the case must exercise the stops'
+        walker = AxisTrajectory(OSC, GAP, segments, 0)
+        walked = np.array([walker.state_at(int(t)).x_m for t in STAMPS[::20]])
+        assert np.max(np.abs(walked - run.x_m)) < 1e-12 * GAP
+        assert np.abs(run.x_m).max() <= GAP
+        assert len(walker.contacts) == len(run.contacts)
+
+
+def test_without_contact_the_stops_change_nothing() -> None:
+    segments = hold_commands([0, 700_000], [0.3 * K * GAP, -0.2 * K * GAP], 'zoh')
+    run = simulate_axis_with_stops(OSC, GAP, segments, STAMPS, start_ns=0)
+    x, v = simulate_axis(OSC, segments, STAMPS, start_ns=0)
+    assert run.contacts == ()
+    np.testing.assert_array_equal(run.x_m, x)
+    np.testing.assert_array_equal(run.v_m_per_s, v)
+
+
+@pytest.mark.parametrize('zeta', [0.0, 0.3, 1.0, 3.0])
+def test_scalar_and_vector_propagation_agree(zeta: float) -> None:
+    osc = Oscillator(
+        stiffness_n_per_m=K,
+        mass_kg=OSC.mass_kg,
+        damping_n_s_per_m=2 * zeta * math.sqrt(K * OSC.mass_kg),
+    )
+    taus = np.concatenate([np.geomspace(1e-12, 1e-2, 200), [0.0]])
+    args = (2e-7, -3e-3, 4e-9, 5e-6)
+    x, v = propagate(osc, *args, taus)
+    scalar = np.array([propagate_scalar(osc, *args, float(t)) for t in taus])
+    np.testing.assert_allclose(scalar[:, 0], x, rtol=1e-13, atol=1e-25)
+    np.testing.assert_allclose(scalar[:, 1], v, rtol=1e-13, atol=1e-20)
