@@ -5,7 +5,7 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3.10 python3; do \
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# The core: everything but the ROS side (mems_accel/ros/), type-checked --strict.
+# Type-checked --strict: the core and the ROS side alike.
 CORE := mems_accel
 .PHONY: test lint typecheck pytest demo bench clean venv
 
@@ -25,7 +25,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check mems_accel test bench
 
 typecheck: $(STAMP)
-	$(BIN)/mypy --strict $(CORE) --exclude 'mems_accel/ros/'
+	$(BIN)/mypy --strict $(CORE)
 
 pytest: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -8,6 +8,7 @@ PACKAGE = 'mems_accel'
 
 # Executables named in INTERFACE.md; each is `ros2 run mems_accel NAME` and `.venv/bin/NAME`.
 EXECUTABLES = {
+    'sensor_node': 'mems_accel.ros.node:main',
     'design': 'mems_accel.cli.design:main',
 }
 

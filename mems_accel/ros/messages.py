@@ -1,0 +1,196 @@
+"""The one module that converts between core values and ROS messages.
+
+It builds and reads messages through a :class:`MessageFactory`, so the same code serves the
+live node (rclpy's generated classes) and the bag tools (rosbags' typestore classes): the
+field names and layouts are ROS's either way. Time is integer nanoseconds on the core side and
+``builtin_interfaces/Time`` (sec, nanosec) on the message side.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+
+from ..dynamics import NS_PER_S
+from ..errors import CommandError
+from ..live import CommandKind, Sample
+
+#: Topic (relative name) -> message type, for every publication and subscription.
+OUTPUT_TYPES: Final = {
+    'displacement': 'geometry_msgs/msg/Vector3Stamped',
+    'capacitance': 'geometry_msgs/msg/Vector3Stamped',
+    'imu/data_raw': 'sensor_msgs/msg/Imu',
+}
+COMMAND_TYPES: Final = {
+    'accel_cmd': 'geometry_msgs/msg/AccelStamped',
+    'force_cmd': 'geometry_msgs/msg/WrenchStamped',
+}
+COMMAND_KINDS: Final[dict[str, CommandKind]] = {'accel_cmd': 'accel', 'force_cmd': 'force'}
+DIAGNOSTICS_TOPIC: Final = '/diagnostics'
+
+#: REP 145: element 0 of a covariance set to -1 marks the quantity as not provided.
+_NOT_PROVIDED: Final = np.array([-1.0, 0, 0, 0, 0, 0, 0, 0, 0])
+
+
+@dataclass(frozen=True)
+class Command:
+    """A command read from a message: stamp [int ns], header frame, values per axis."""
+
+    kind: CommandKind
+    stamp_ns: int
+    frame_id: str
+    values: tuple[float, float, float]
+
+
+def stamp_to_ns(stamp: Any) -> int:
+    """``builtin_interfaces/Time`` to integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+class MessageFactory:
+    """Builds messages from core values with one library's message classes.
+
+    Parameters
+    ----------
+    resolve
+        Message type name (``geometry_msgs/msg/Vector3Stamped``) to its class.
+    """
+
+    def __init__(self, resolve: Callable[[str], Any]) -> None:
+        self._resolve = resolve
+        self._cache: dict[str, Any] = {}
+
+    @classmethod
+    def for_rclpy(cls) -> MessageFactory:
+        """rclpy's generated classes (``geometry_msgs.msg.Vector3Stamped``)."""
+
+        def resolve(name: str) -> Any:
+            package, _, kind = name.split('/')
+            return getattr(importlib.import_module(f'{package}.msg'), kind)
+
+        return cls(resolve)
+
+    @classmethod
+    def for_typestore(cls, typestore: Any) -> MessageFactory:
+        """A rosbags typestore's classes."""
+        return cls(lambda name: typestore.types[name])
+
+    def type(self, name: str) -> Any:
+        """The class of message type ``name``."""
+        found = self._cache.get(name)
+        if found is None:
+            found = self._cache[name] = self._resolve(name)
+        return found
+
+    def time(self, stamp_ns: int) -> Any:
+        """``builtin_interfaces/Time`` for a non-negative stamp [int ns]."""
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        return self.type('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
+
+    def header(self, stamp_ns: int, frame_id: str) -> Any:
+        """``std_msgs/Header``."""
+        return self.type('std_msgs/msg/Header')(stamp=self.time(stamp_ns), frame_id=frame_id)
+
+    def vector3(self, values: Sequence[float]) -> Any:
+        """``geometry_msgs/Vector3`` from (x, y, z)."""
+        x, y, z = (float(value) for value in values)
+        return self.type('geometry_msgs/msg/Vector3')(x=x, y=y, z=z)
+
+    def vector3_stamped(self, stamp_ns: int, frame_id: str, values: Sequence[float]) -> Any:
+        """``geometry_msgs/Vector3Stamped``."""
+        return self.type('geometry_msgs/msg/Vector3Stamped')(
+            header=self.header(stamp_ns, frame_id), vector=self.vector3(values)
+        )
+
+    def imu(
+        self,
+        stamp_ns: int,
+        frame_id: str,
+        acceleration_mps2: Sequence[float],
+        covariance: Sequence[float] = (0.0,) * 9,
+    ) -> Any:
+        """``sensor_msgs/Imu`` carrying only linear acceleration (REP 145)."""
+        return self.type('sensor_msgs/msg/Imu')(
+            header=self.header(stamp_ns, frame_id),
+            orientation=self.type('geometry_msgs/msg/Quaternion')(x=0.0, y=0.0, z=0.0, w=1.0),
+            orientation_covariance=_NOT_PROVIDED.copy(),
+            angular_velocity=self.vector3((0.0, 0.0, 0.0)),
+            angular_velocity_covariance=_NOT_PROVIDED.copy(),
+            linear_acceleration=self.vector3(acceleration_mps2),
+            linear_acceleration_covariance=np.asarray(covariance, dtype=np.float64),
+        )
+
+    def outputs(self, sample: Sample, frame_id: str) -> dict[str, Any]:
+        """The three output messages of one sample, one stamp: topic -> message."""
+        stamp = sample.stamp_ns
+        return {
+            'displacement': self.vector3_stamped(stamp, frame_id, sample.displacement_m),
+            'capacitance': self.vector3_stamped(stamp, frame_id, sample.capacitance_f),
+            'imu/data_raw': self.imu(stamp, frame_id, sample.acceleration_mps2),
+        }
+
+    def command(self, topic: str, stamp_ns: int, frame_id: str, values: Sequence[float]) -> Any:
+        """An ``accel_cmd`` (AccelStamped) or ``force_cmd`` (WrenchStamped) message."""
+        zero = self.vector3((0.0, 0.0, 0.0))
+        header = self.header(stamp_ns, frame_id)
+        if topic == 'accel_cmd':
+            accel = self.type('geometry_msgs/msg/Accel')(linear=self.vector3(values), angular=zero)
+            return self.type(COMMAND_TYPES[topic])(header=header, accel=accel)
+        wrench = self.type('geometry_msgs/msg/Wrench')(force=self.vector3(values), torque=zero)
+        return self.type(COMMAND_TYPES[topic])(header=header, wrench=wrench)
+
+
+def read_command(topic: str, message: Any) -> Command:
+    """The command in an ``accel_cmd`` or ``force_cmd`` message.
+
+    Raises
+    ------
+    CommandError
+        A non-finite value (the message is refused whole).
+    """
+    vector = message.accel.linear if topic == 'accel_cmd' else message.wrench.force
+    values = (float(vector.x), float(vector.y), float(vector.z))
+    if not all(math.isfinite(value) for value in values):
+        raise CommandError(f'{topic}: non-finite value in {values}')
+    header = message.header
+    return Command(COMMAND_KINDS[topic], stamp_to_ns(header.stamp), str(header.frame_id), values)
+
+
+def read_vector(message: Any) -> tuple[int, tuple[float, float, float]]:
+    """Stamp [int ns] and (x, y, z) of a ``Vector3Stamped``."""
+    vector = message.vector
+    return stamp_to_ns(message.header.stamp), (vector.x, vector.y, vector.z)
+
+
+def read_imu(message: Any) -> tuple[int, tuple[float, float, float]]:
+    """Stamp [int ns] and linear acceleration (x, y, z) of an ``Imu``."""
+    acc = message.linear_acceleration
+    return stamp_to_ns(message.header.stamp), (acc.x, acc.y, acc.z)
+
+
+def diagnostic_array(
+    factory: MessageFactory,
+    stamp_ns: int,
+    statuses: Sequence[tuple[int, str, str, Mapping[str, str]]],
+) -> Any:
+    """``diagnostic_msgs/DiagnosticArray`` from (level 0/1/2, name, message, values)."""
+    status_type = factory.type('diagnostic_msgs/msg/DiagnosticStatus')
+    key_value = factory.type('diagnostic_msgs/msg/KeyValue')
+    status = [
+        status_type(
+            level=bytes([level]),
+            name=name,
+            message=text,
+            hardware_id='mems_accel',
+            values=[key_value(key=key, value=value) for key, value in values.items()],
+        )
+        for level, name, text, values in statuses
+    ]
+    return factory.type('diagnostic_msgs/msg/DiagnosticArray')(
+        header=factory.header(stamp_ns, ''), status=status
+    )

@@ -1,0 +1,355 @@
+"""``sensor_node``: the live ROS 2 node (name ``mems_accel``).
+
+Subscribes ``accel_cmd`` (AccelStamped) and ``force_cmd`` (WrenchStamped); publishes
+``displacement``, ``capacitance`` and ``imu/data_raw`` on a grid of stamps at
+``output_rate_hz`` of the node's clock (ROS time, or /clock with ``use_sim_time``), and
+``/diagnostics`` at about 1 Hz. The physics is :class:`mems_accel.live.LiveSensor`.
+
+Timing: a timer wakes the node about once per sample period; each wake publishes every grid
+instant up to the clock's now, so a late wake (rcl timers drop late ticks) delays messages
+but never changes or loses them. A clock that jumps back (a sim-time bag restarting) resets
+the model; one that jumps far ahead starts the grid again at now (counted as skipped).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ..errors import MemsAccelError
+from ..live import LiveSensor, seconds_to_ns
+from ..model import build_axes
+from ..params import PARAMETERS, NodeSettings, ParamSpec, SensorParams, Value
+from .messages import (
+    COMMAND_TYPES,
+    DIAGNOSTICS_TOPIC,
+    OUTPUT_TYPES,
+    MessageFactory,
+    diagnostic_array,
+    read_command,
+)
+
+NODE_NAME = 'mems_accel'
+#: At most this long a stretch of samples is published late in one wake; beyond it the grid
+#: restarts at now and the samples in between are counted as skipped.
+MAX_CATCH_UP_S = 0.25
+_OK, _WARN, _ERROR = 0, 1, 2
+_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of one parameter: type, unit and range, read-only unless runtime."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    text = ParameterDescriptor(
+        name=spec.name,
+        description=f'{spec.description}{unit}',
+        read_only=not spec.runtime,
+        additional_constraints=f'allowed: {spec.describe_range()}',
+    )
+    if spec.kind is str:
+        text.type = ParameterType.PARAMETER_STRING
+        return text
+    assert spec.minimum is not None and spec.maximum is not None
+    low, high = spec.minimum, spec.maximum
+    if spec.unset is not None:  # the sentinel must pass ROS's own range check
+        low, high = min(low, spec.unset), max(high, spec.unset)
+    if spec.kind is int:
+        text.type = ParameterType.PARAMETER_INTEGER
+        text.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    else:
+        text.type = ParameterType.PARAMETER_DOUBLE
+        text.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    return text
+
+
+class SensorNode(Node):
+    """The virtual CMOS-MEMS accelerometer on the ROS graph."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        for spec in PARAMETERS.values():
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        values = self._values()
+        self._params = SensorParams.from_values(values)
+        self._settings = NodeSettings.from_values(values)
+        self._axes = build_axes(self._params)
+        self._factory = MessageFactory.for_rclpy()
+        self._live: LiveSensor | None = None
+        self._next_ns = 0
+        self._published = 0
+        self._published_at_report = 0
+        self._caught_up = 0
+        self._skipped = 0
+        self._clock_resets = 0
+        self._wrong_frame = 0
+        self._reported_rejections = 0
+        self._last_report_ns = 0
+        self._outputs = {
+            topic: self.create_publisher(self._factory.type(kind), topic, _QOS)
+            for topic, kind in OUTPUT_TYPES.items()
+        }
+        self._diagnostics = self.create_publisher(
+            self._factory.type('diagnostic_msgs/msg/DiagnosticArray'), DIAGNOSTICS_TOPIC, 10
+        )
+        self._command_subscriptions = [
+            self.create_subscription(
+                self._factory.type(kind), topic, self._command_callback(topic), _QOS
+            )
+            for topic, kind in COMMAND_TYPES.items()
+        ]
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._tick_timer = self.create_timer(self._period_s(), self._on_tick)
+        self._report_timer = self.create_timer(1.0, self._report)
+        x = self._axes['x'].oscillator
+        self.get_logger().info(
+            f'mems_accel up: x f_n = {x.natural_frequency_hz:.1f} Hz, zeta = '
+            f'{x.damping_ratio:.3g}, {self._settings.output_rate_hz:g} Hz output, '
+            f'{self._params.input_hold} input hold'
+        )
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Value]:
+        values: dict[str, Value] = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values.update({change.name: change.value for change in changes})
+        return values
+
+    def _period_s(self) -> float:
+        return 1.0 / self._settings.output_rate_hz
+
+    def _period_ns(self) -> int:
+        return max(1, round(1e9 / self._settings.output_rate_hz))
+
+    def _validate_parameters(self, changes: list[Parameter]) -> SetParametersResult:
+        """Validate the parameter set as a whole; refused sets change nothing."""
+        try:
+            values = self._values(changes)
+            build_axes(SensorParams.from_values(values))
+            NodeSettings.from_values(values)
+        except MemsAccelError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, changes: list[Parameter]) -> None:
+        """Apply an accepted set atomically, with no jump in the state."""
+        values = self._values()
+        params = SensorParams.from_values(values)
+        settings = NodeSettings.from_values(values)
+        if params != self._params:
+            self._params = params
+            self._axes = build_axes(params)
+            if self._live is not None:
+                self._live.reconfigure(self._axes, params.input_hold)
+        if settings.output_rate_hz != self._settings.output_rate_hz:
+            self._settings = settings
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = self.create_timer(self._period_s(), self._on_tick)
+            if self._live is not None:
+                period = self._period_ns()
+                self._next_ns = (self._live.last_sample_ns // period + 1) * period
+        self._settings = settings
+        if self._live is not None:
+            self._live.max_command_latency_ns = seconds_to_ns(settings.max_command_latency_s)
+        names = ', '.join(change.name for change in changes)
+        self.get_logger().info(f'parameters applied: {names}')
+
+    # -- time -------------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    def _ensure_started(self, now: int) -> LiveSensor | None:
+        if now <= 0:
+            return None  # sim time before the first /clock
+        live = self._live
+        if live is not None and now < live.last_sample_ns:
+            self._clock_resets += 1
+            self.get_logger().warn(
+                'clock went back: model reset to rest', throttle_duration_sec=1.0
+            )
+            live = None
+        if live is None:
+            live = self._live = LiveSensor(
+                self._axes,
+                start_ns=now,
+                hold=self._params.input_hold,
+                max_command_latency_ns=seconds_to_ns(self._settings.max_command_latency_s),
+            )
+            period = self._period_ns()
+            self._next_ns = -(-now // period) * period
+        return live
+
+    def _on_tick(self) -> None:
+        now = self._now_ns()
+        live = self._ensure_started(now)
+        if live is None or now < self._next_ns:
+            return
+        period = self._period_ns()
+        due = (now - self._next_ns) // period + 1
+        limit = max(1, math.ceil(MAX_CATCH_UP_S / self._period_s()))
+        if due > limit:
+            self._skipped += due - 1
+            self._next_ns += (due - 1) * period
+            due = 1
+        self._caught_up += due - 1
+        frame = self._settings.frame_id
+        for _ in range(due):
+            sample = live.sample(self._next_ns)
+            for topic, message in self._factory.outputs(sample, frame).items():
+                self._outputs[topic].publish(message)
+            self._published += 1
+            self._next_ns += period
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def _command_callback(self, topic: str) -> Callable[[Any], None]:
+        def callback(message: Any) -> None:
+            self._on_command(topic, message)
+
+        return callback
+
+    def _on_command(self, topic: str, message: Any) -> None:
+        try:
+            now = self._now_ns()
+            live = self._ensure_started(now)
+            command = read_command(topic, message)
+            if command.frame_id not in ('', self._settings.frame_id):
+                self._wrong_frame += 1
+                self._warn(
+                    f'{topic}: frame_id {command.frame_id!r} is not '
+                    f'{self._settings.frame_id!r}: command ignored'
+                )
+                return
+            if live is None:
+                self._warn(f'{topic}: no clock yet (use_sim_time without /clock): ignored')
+                return
+            outcome = live.command(command.kind, command.stamp_ns, command.values, now_ns=now)
+            if outcome == 'rejected':
+                self._warn(f'{topic}: {live.counters.last_rejection}')
+            elif outcome != 'applied':
+                self._warn(
+                    f'{topic}: stamp {outcome} by more than the latency window: applied on arrival'
+                )
+        except MemsAccelError as error:
+            if self._live is not None:
+                self._live.counters.rejected += 1
+                self._live.counters.last_rejection = str(error)
+            self._warn(str(error))
+        except Exception as error:
+            self.get_logger().error(
+                f'{topic}: unexpected {type(error).__name__}: {error}', throttle_duration_sec=1.0
+            )
+
+    def _warn(self, text: str) -> None:
+        self.get_logger().warn(text, throttle_duration_sec=1.0)
+
+    # -- diagnostics ------------------------------------------------------------------------
+
+    def _report(self) -> None:
+        now = self._now_ns()
+        live = self._live
+        elapsed_s = (now - self._last_report_ns) / 1e9 if self._last_report_ns else 0.0
+        rate = (self._published - self._published_at_report) / elapsed_s if elapsed_s else 0.0
+        self._last_report_ns, self._published_at_report = now, self._published
+        model_values = {}
+        for name, axis in self._axes.items():
+            osc = axis.oscillator
+            model_values[f'{name}.natural_frequency_hz'] = f'{osc.natural_frequency_hz:.6g}'
+            model_values[f'{name}.damping_ratio'] = f'{osc.damping_ratio:.6g}'
+        counters = live.counters if live is not None else None
+        at_stop = live.sample(live.last_sample_ns).at_stop if live is not None else (0, 0, 0)
+        contacts = counters.contacts if counters else 0
+        model_values['contacts'] = str(contacts)
+        model_values['at_stop'] = ','.join(str(s) for s in at_stop)
+        if counters:
+            speed = counters.last_impact_speed_m_per_s
+            model_values['last_impact_speed_m_per_s'] = f'{speed:.6g}'
+        undamped = any(a.damping_n_s_per_m == 0.0 for a in self._axes.values())
+        model_level = _WARN if any(at_stop) else _OK
+        model_text = (
+            'proof mass on a stop'
+            if any(at_stop)
+            else ('undamped: never settles' if undamped else 'ok')
+        )
+        rejected = counters.rejected if counters else 0
+        late = (counters.late + counters.future) if counters else 0
+        input_values = {
+            'applied': str(counters.applied if counters else 0),
+            'rejected': str(rejected),
+            'late_or_future': str(late),
+            'wrong_frame': str(self._wrong_frame),
+            'last_rejection': counters.last_rejection if counters else '',
+        }
+        fresh = rejected + self._wrong_frame - self._reported_rejections
+        self._reported_rejections = rejected + self._wrong_frame
+        input_level = _WARN if fresh else _OK
+        timing_values = {
+            'output_rate_hz': f'{self._settings.output_rate_hz:g}',
+            'measured_rate_hz': f'{rate:.1f}',
+            'published': str(self._published),
+            'late_samples': str(self._caught_up),
+            'skipped_samples': str(self._skipped),
+            'clock_resets': str(self._clock_resets),
+        }
+        timing_level = _WARN if self._skipped or self._clock_resets else _OK
+        statuses = [
+            (model_level, 'mems_accel: model', model_text, model_values),
+            (
+                input_level,
+                'mems_accel: input',
+                f'{fresh} rejected since last report' if fresh else 'ok',
+                input_values,
+            ),
+            (
+                timing_level,
+                'mems_accel: timing',
+                'ok' if timing_level == _OK else 'samples skipped or clock reset',
+                timing_values,
+            ),
+        ]
+        self._diagnostics.publish(diagnostic_array(self._factory, max(now, 0), statuses))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``sensor_node``: init, spin until SIGINT/SIGTERM, clean shutdown."""
+    rclpy.init(args=None if args is None else list(args))
+    node = None
+    try:
+        node = SensorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (MemsAccelError, ParameterException) as error:
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        print(f'sensor_node: error: {reason}', file=sys.stderr)
+        return 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        # SIGTERM shut the context down while the executor was waiting: a clean stop.
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

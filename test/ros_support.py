@@ -1,0 +1,108 @@
+"""Helpers for tests over real DDS: isolated domains, the node as a subprocess, waiting."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+# The test process's own participants stay on this machine too.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('ROS_LOCALHOST_ONLY', None)
+
+# One domain per graph: a pid-based base keeps parallel pytest runs on one machine apart.
+_DOMAINS = itertools.count(10 + (os.getpid() * 7) % 80)
+
+
+def isolated_env(domain: int) -> dict[str, str]:
+    """The environment of a process in its own DDS domain, on this machine only."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def new_domain() -> int:
+    """A domain id no other graph of this test run uses."""
+    return next(_DOMAINS) % 100 + 1
+
+
+class NodeProcess:
+    """``sensor_node`` running as a subprocess (the venv's console script)."""
+
+    def __init__(
+        self,
+        domain: int,
+        ros_args: Sequence[str] = (),
+        *,
+        executable: Path | None = None,
+        env: dict[str, str] | None = None,
+    ) -> None:
+        script = executable or Path(sys.executable).with_name('sensor_node')
+        self.process = subprocess.Popen(
+            [str(script), '--ros-args', *ros_args],
+            env=env or isolated_env(domain),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> tuple[int, str, str]:
+        """Send ``sig`` and wait; returns (exit code, stdout, stderr)."""
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+        try:
+            out, err = self.process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            out, err = self.process.communicate()
+        return self.process.returncode, out, err
+
+
+class Graph:
+    """A test-side rclpy node in its own Context, with an executor to spin it."""
+
+    def __init__(self, domain: int, name: str = 'test_probe', **node_kwargs: Any) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node(name, context=self.context, **node_kwargs)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float = 20.0) -> bool:
+        """Spin until ``done()`` or the timeout [s]; returns ``done()``."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                return done()
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@contextmanager
+def graph(domain: int, **kwargs: Any) -> Iterator[Graph]:
+    """A :class:`Graph` that is closed afterwards."""
+    probe = Graph(domain, **kwargs)
+    try:
+        yield probe
+    finally:
+        probe.close()

@@ -1,0 +1,270 @@
+"""The live node over real DDS, launch-free: the node is a subprocess on its own domain."""
+
+from __future__ import annotations
+
+import math
+import signal
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParametersAtomically
+from ros_support import Graph, NodeProcess, graph, new_domain
+from sensor_msgs.msg import Imu
+from support import CONFIG
+
+from mems_accel import Sensor
+from mems_accel.closed_form import step_response_m
+from mems_accel.constants import EPSILON_0_F_PER_M
+
+X = Sensor().axes['x']
+K, M = X.stiffness_n_per_m, X.proof_mass_kg
+MS = 1_000_000
+
+
+def _ns(stamp: object) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec  # type: ignore[attr-defined]
+
+
+class Recorder:
+    """Subscribes to the node's outputs and keeps every message by topic."""
+
+    def __init__(self, probe: Graph) -> None:
+        self.messages: dict[str, list[object]] = {
+            'displacement': [],
+            'capacitance': [],
+            'imu/data_raw': [],
+            'diagnostics': [],
+        }
+        node = probe.node
+        for topic, kind in (
+            ('displacement', Vector3Stamped),
+            ('capacitance', Vector3Stamped),
+            ('imu/data_raw', Imu),
+        ):
+            node.create_subscription(kind, topic, self.messages[topic].append, 1000)
+        node.create_subscription(
+            DiagnosticArray, '/diagnostics', self.messages['diagnostics'].append, 10
+        )
+        self.accel = node.create_publisher(AccelStamped, 'accel_cmd', 100)
+        self.force = node.create_publisher(WrenchStamped, 'force_cmd', 100)
+
+    def count(self, topic: str = 'displacement') -> int:
+        return len(self.messages[topic])
+
+
+def _start(probe: Graph, node: NodeProcess) -> Recorder:
+    recorder = Recorder(probe)
+    matched = probe.spin_until(
+        lambda: (
+            recorder.count() > 20
+            and recorder.accel.get_subscription_count() > 0
+            and recorder.force.get_subscription_count() > 0
+        ),
+        timeout=30.0,
+    )
+    if not matched:
+        code, _out, err = node.stop()
+        pytest.fail(f'node never published/matched (exit {code}): {err[-2000:]}')
+    return recorder
+
+
+def _send_accel(
+    probe: Graph, recorder: Recorder, values: tuple[float, float, float], frame: str = ''
+) -> int:
+    message = AccelStamped()
+    stamp = probe.node.get_clock().now()
+    message.header.stamp = stamp.to_msg()
+    message.header.frame_id = frame
+    message.accel.linear.x, message.accel.linear.y, message.accel.linear.z = values
+    recorder.accel.publish(message)
+    return int(stamp.nanoseconds)
+
+
+def _series(recorder: Recorder, topic: str, after_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (int64: ROS time in ns is beyond float64's integers) and (x, y, z) rows."""
+    stamps, rows = [], []
+    for message in recorder.messages[topic]:
+        stamp = _ns(message.header.stamp)  # type: ignore[attr-defined]
+        if stamp >= after_ns:
+            vector = (
+                message.linear_acceleration
+                if topic == 'imu/data_raw'  # type: ignore[attr-defined]
+                else message.vector
+            )  # type: ignore[attr-defined]
+            stamps.append(stamp)
+            rows.append((vector.x, vector.y, vector.z))
+    return np.array(stamps, dtype=np.int64), np.array(rows)
+
+
+@pytest.fixture
+def domain() -> int:
+    return new_domain()
+
+
+def test_undamped_step_over_dds(domain: int) -> None:
+    node = NodeProcess(domain, ['--params-file', str(CONFIG)])
+    try:
+        with graph(domain) as probe:
+            recorder = _start(probe, node)
+            accel = 100.0
+            t_cmd = _send_accel(probe, recorder, (accel, 0.0, 0.0))
+            start = recorder.count()
+            probe.spin_until(lambda: recorder.count() > start + 300)
+            # Samples published once the command has surely arrived (10 ms later) follow
+            # eq. 14 from the command's own stamp.
+            stamps, x = _series(recorder, 'displacement', t_cmd + 10 * MS)
+            expected = step_response_m(
+                (stamps - t_cmd) / 1e9, force_n=M * accel, stiffness_n_per_m=K, mass_kg=M
+            )
+            static = M * accel / K
+            assert np.max(np.abs(x[:, 0] - expected)) < 1e-9 * static
+            assert np.all(x[:, 1:] == 0.0)
+            assert x[:, 0].max() > 1.9 * static  # the permanent 100 % oscillation shows
+            # Every sample of the three topics carries one stamp, on the 1 kHz grid.
+            c_stamps, capacitance = _series(recorder, 'capacitance', t_cmd + 10 * MS)
+            i_stamps, reading = _series(recorder, 'imu/data_raw', t_cmd + 10 * MS)
+            common = min(stamps.size, c_stamps.size, i_stamps.size)
+            assert np.array_equal(stamps[:common], c_stamps[:common])
+            assert np.array_equal(stamps[:common], i_stamps[:common])
+            assert set(np.diff(stamps).tolist()) == {MS}
+            gap, area = X.rest_gap_m, X.electrode_area_m2
+            np.testing.assert_allclose(
+                capacitance[:common, 0],
+                EPSILON_0_F_PER_M * area / (gap - x[:common, 0]),
+                rtol=1e-12,
+            )
+            np.testing.assert_allclose(reading[:common, 0], K / M * x[:common, 0], rtol=1e-12)
+            imu = recorder.messages['imu/data_raw'][-1]
+            assert imu.orientation_covariance[0] == -1.0  # type: ignore[attr-defined]
+            assert imu.angular_velocity_covariance[0] == -1.0  # type: ignore[attr-defined]
+            assert imu.header.frame_id == 'imu_link'  # type: ignore[attr-defined]
+    finally:
+        code, _, err = node.stop(signal.SIGINT)
+    assert code == 0, err
+
+
+def test_force_command_and_damped_settling(domain: int) -> None:
+    node = NodeProcess(domain, ['-p', 'damping_n_s_per_m:=1e-6', '-p', 'frame_id:=sensor'])
+    try:
+        with graph(domain) as probe:
+            recorder = _start(probe, node)
+            force = 20e-9
+            message = WrenchStamped()
+            now = probe.node.get_clock().now()
+            message.header.stamp = now.to_msg()
+            message.header.frame_id = 'sensor'
+            message.wrench.force.y = force
+            recorder.force.publish(message)
+            t_cmd = int(now.nanoseconds)
+            start = recorder.count()
+            probe.spin_until(lambda: recorder.count() > start + 100)
+            stamps, x = _series(recorder, 'displacement', t_cmd + 10 * MS)
+            expected = step_response_m(
+                (stamps - t_cmd) / 1e9,
+                force_n=force,
+                stiffness_n_per_m=K,
+                mass_kg=M,
+                damping_n_s_per_m=1e-6,
+            )
+            assert np.max(np.abs(x[:, 1] - expected)) < 1e-9 * force / K
+            assert x[-1, 1] == pytest.approx(force / K, rel=1e-9)  # settled: the DC gain
+            assert recorder.messages['displacement'][-1].header.frame_id == 'sensor'  # type: ignore[attr-defined]
+    finally:
+        code, _, err = node.stop(signal.SIGTERM)
+    assert code == 0, err
+
+
+def test_bad_commands_never_poison_the_state(domain: int) -> None:
+    node = NodeProcess(domain)
+    try:
+        with graph(domain) as probe:
+            recorder = _start(probe, node)
+            _send_accel(probe, recorder, (math.nan, 0.0, 0.0))
+            _send_accel(probe, recorder, (0.0, math.inf, 0.0))
+            _send_accel(probe, recorder, (5.0, 0.0, 0.0), frame='elsewhere')
+            t_ok = _send_accel(probe, recorder, (1.0, 0.0, 0.0))
+
+            def reported() -> bool:
+                for array in recorder.messages['diagnostics']:
+                    for status in array.status:  # type: ignore[attr-defined]
+                        values = {kv.key: kv.value for kv in status.values}
+                        if (
+                            status.name == 'mems_accel: input'
+                            and values['rejected'] == '2'
+                            and values['wrong_frame'] == '1'
+                        ):
+                            return status.level == b'\x01'
+                return False
+
+            assert probe.spin_until(reported, timeout=10.0)
+            stamps, x = _series(recorder, 'displacement', t_ok + 10 * MS)
+            assert np.all(np.isfinite(x))
+            expected = step_response_m(
+                (stamps - t_ok) / 1e9, force_n=M * 1.0, stiffness_n_per_m=K, mass_kg=M
+            )
+            assert np.max(np.abs(x[:, 0] - expected)) < 1e-9 * M / K  # only the good one acted
+    finally:
+        code, _, err = node.stop()
+    assert code == 0, err
+
+
+def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
+    """set_parameters_atomically: the whole set is taken or refused."""
+    client = probe.node.create_client(
+        SetParametersAtomically, '/mems_accel/set_parameters_atomically'
+    )
+    assert client.wait_for_service(timeout_sec=20.0)
+    request = SetParametersAtomically.Request()
+    for name, value in changes.items():
+        request.parameters.append(
+            ParameterMsg(
+                name=name,
+                value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
+            )
+        )
+    future = client.call_async(request)
+    assert probe.spin_until(future.done, timeout=20.0)
+    result = future.result().result
+    return result.successful, result.reason
+
+
+def test_parameter_changes_are_validated_and_applied(domain: int) -> None:
+    node = NodeProcess(domain)
+    try:
+        with graph(domain) as probe:
+            recorder = _start(probe, node)
+            refused = [
+                ({'damping_n_s_per_m': -1.0}, ''),  # outside the descriptor's range
+                ({'beam_length_m': 2e-4}, 'read-only'),
+                ({'quality_factor': 10.0, 'damping_n_s_per_m': 1e-6}, 'not both'),
+                ({'z.damping_n_s_per_m': -0.5}, 'outside [0, 1], -1 = inherit'),
+            ]
+            for changes, reason in refused:
+                ok, text = _set(probe, changes)
+                assert not ok and reason in text, (changes, text)
+            assert _set(probe, {'damping_n_s_per_m': 1e-6}) == (True, '')
+            t_cmd = _send_accel(probe, recorder, (50.0, 0.0, 0.0))
+            start = recorder.count()
+            probe.spin_until(lambda: recorder.count() > start + 100)
+            _stamps, x = _series(recorder, 'displacement', t_cmd + 40 * MS)
+            assert x[-1, 0] == pytest.approx(50.0 * M / K, rel=1e-9)  # damped now: settled
+    finally:
+        code, _, err = node.stop()
+    assert code == 0, err
+
+
+def test_out_of_range_parameter_file_exits_2(domain: int, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / 'bad.yaml'
+    path.write_text('mems_accel:\n  ros__parameters:\n    z:\n      damping_n_s_per_m: -0.5\n')
+    node = NodeProcess(domain, ['--params-file', str(path)])
+    code, _, err = (
+        node.stop(timeout=30.0) if node.process.wait(timeout=30.0) is not None else (-1, '', '')
+    )
+    assert code == 2
+    assert err.strip().splitlines()[-1] == (
+        'sensor_node: error: z.damping_n_s_per_m: -0.5 N s/m is outside [0, 1], -1 = inherit'
+    )
