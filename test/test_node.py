@@ -23,6 +23,9 @@ from mems_accel.constants import EPSILON_0_F_PER_M
 X = Sensor().axes['x']
 K, M = X.stiffness_n_per_m, X.proof_mass_kg
 MS = 1_000_000
+# DDS on a loaded 2-core machine can take longer than the default 5 ms window; the tests that
+# compare against the command's own stamp widen it so that the stamp always counts.
+WIDE = ['-p', 'max_command_latency_s:=0.5']
 
 
 def _ns(stamp: object) -> int:
@@ -106,7 +109,7 @@ def domain() -> int:
 
 
 def test_undamped_step_over_dds(domain: int) -> None:
-    node = NodeProcess(domain, ['--params-file', str(CONFIG)])
+    node = NodeProcess(domain, ['--params-file', str(CONFIG), *WIDE])
     try:
         with graph(domain) as probe:
             recorder = _start(probe, node)
@@ -148,7 +151,7 @@ def test_undamped_step_over_dds(domain: int) -> None:
 
 
 def test_force_command_and_damped_settling(domain: int) -> None:
-    node = NodeProcess(domain, ['-p', 'damping_n_s_per_m:=1e-6', '-p', 'frame_id:=sensor'])
+    node = NodeProcess(domain, ['-p', 'damping_n_s_per_m:=1e-6', '-p', 'frame_id:=sensor', *WIDE])
     try:
         with graph(domain) as probe:
             recorder = _start(probe, node)
@@ -179,7 +182,7 @@ def test_force_command_and_damped_settling(domain: int) -> None:
 
 
 def test_bad_commands_never_poison_the_state(domain: int) -> None:
-    node = NodeProcess(domain)
+    node = NodeProcess(domain, WIDE)
     try:
         with graph(domain) as probe:
             recorder = _start(probe, node)

@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
+import rclpy.utilities
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -27,11 +28,13 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from ..cli.common import ArgumentParser
 from ..errors import MemsAccelError
 from ..live import LiveSensor, seconds_to_ns
 from ..model import build_axes
@@ -327,13 +330,38 @@ class SensorNode(Node):
         self._diagnostics.publish(diagnostic_array(self._factory, max(now, 0), statuses))
 
 
+def _executor_choice(argv: Sequence[str]) -> tuple[str, list[str]]:
+    """``--executor single|events`` (before ``--ros-args``); the rest goes to rclpy."""
+    parser = ArgumentParser(
+        prog='sensor_node',
+        description='The mems_accel live sensor node. ROS arguments '
+        'follow --ros-args (parameters: -p NAME:=VALUE or --params-file F).',
+    )
+    parser.add_argument(
+        '--executor',
+        choices=('events', 'single'),
+        default='events',
+        help="rclpy's EventsExecutor (default: less CPU per sample) or the SingleThreadedExecutor",
+    )
+    ros_args = rclpy.utilities.remove_ros_args(list(argv))
+    options = parser.parse_args(ros_args[1:])
+    return options.executor, list(argv)
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``sensor_node``: init, spin until SIGINT/SIGTERM, clean shutdown."""
-    rclpy.init(args=None if args is None else list(args))
+    argv = list(sys.argv if args is None else args)
+    executor_name, argv = _executor_choice(argv)
+    rclpy.init(args=argv)
     node = None
     try:
         node = SensorNode()
-        rclpy.spin(node)
+        executor = EventsExecutor() if executor_name == 'events' else SingleThreadedExecutor()
+        executor.add_node(node)
+        # EventsExecutor.spin() of this rclpy release never returns to fire timers; a loop of
+        # spin_once serves both executors the same way.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (MemsAccelError, ParameterException) as error:

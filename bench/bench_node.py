@@ -1,0 +1,163 @@
+"""Benchmark: the live node's sustained output rate, CPU share and command latency.
+
+For each executor and requested rate, starts ``sensor_node`` on its own DDS domain, lets it
+run, and from this (second) process measures over a window:
+
+- samples received per wall-clock second against the requested rate;
+- the node's late (caught-up) and skipped samples, from its /diagnostics;
+- its CPU share of one core (user + system time from /proc over the window);
+- command-to-first-affected-sample latency: wall time from publishing an accel_cmd stamped
+  now to receiving the first displacement sample stamped at or after it (median and p99).
+
+Run: ``.venv/bin/python bench/bench_node.py [--seconds S]``; prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, Vector3Stamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+TICKS = os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def measure(executor_name: str, rate_hz: float, seconds: float, domain: int) -> dict[str, float]:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    script = Path(sys.executable).with_name('sensor_node')
+    process = subprocess.Popen(
+        [
+            str(script),
+            '--executor',
+            executor_name,
+            '--ros-args',
+            '-p',
+            f'output_rate_hz:={rate_hz}',
+            '-p',
+            'max_command_latency_s:=0.5',
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = Node('bench_probe', context=context)
+    spinner = SingleThreadedExecutor(context=context)
+    spinner.add_node(node)
+    received: list[tuple[float, int]] = []
+    diagnostics: list[dict[str, str]] = []
+
+    def on_sample(message: Vector3Stamped) -> None:
+        stamp = message.header.stamp
+        received.append((time.monotonic(), stamp.sec * 1_000_000_000 + stamp.nanosec))
+
+    def on_diagnostics(message: DiagnosticArray) -> None:
+        for status in message.status:
+            if status.name == 'mems_accel: timing':
+                diagnostics.append({kv.key: kv.value for kv in status.values})
+
+    node.create_subscription(Vector3Stamped, 'displacement', on_sample, 1000)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    command = node.create_publisher(AccelStamped, 'accel_cmd', 10)
+    try:
+        deadline = time.monotonic() + 30
+        while (len(received) < 50 or not command.get_subscription_count()) and (
+            time.monotonic() < deadline
+        ):
+            spinner.spin_once(timeout_sec=0.01)
+        settle = time.monotonic() + 1.0  # let discovery and the first reports settle
+        while time.monotonic() < settle:
+            spinner.spin_once(timeout_sec=0.01)
+        start_cpu, start = cpu_seconds(process.pid), time.monotonic()
+        first = len(received)
+        skipped_at_start = diagnostics[-1] if diagnostics else {}
+        latencies, pending = [], None
+        next_command = start + 0.1
+        while time.monotonic() < start + seconds:
+            spinner.spin_once(timeout_sec=0.001)
+            now = time.monotonic()
+            if pending is not None:
+                sent_at, stamp = pending
+                hit = next((t for t, s in received[-50:] if s >= stamp and t >= sent_at), None)
+                if hit is not None:
+                    latencies.append(hit - sent_at)
+                    pending = None
+            if pending is None and now >= next_command:
+                message = AccelStamped()
+                clock_now = node.get_clock().now()
+                message.header.stamp = clock_now.to_msg()
+                message.accel.linear.x = float(len(latencies) % 2)
+                command.publish(message)
+                pending = (time.monotonic(), int(clock_now.nanoseconds))
+                next_command = now + 0.1
+        elapsed = time.monotonic() - start
+        cpu = cpu_seconds(process.pid) - start_cpu
+        count = len(received) - first
+        last = diagnostics[-1] if diagnostics else {}
+        late = int(last.get('late_samples', 0)) - int(skipped_at_start.get('late_samples', 0))
+        skipped = int(last.get('skipped_samples', 0)) - int(
+            skipped_at_start.get('skipped_samples', 0)
+        )
+        ordered = sorted(latencies)
+        return {
+            'received_hz': count / elapsed,
+            'cpu_share': cpu / elapsed,
+            'late_fraction': late / max(count, 1),
+            'skipped': skipped,
+            'latency_median_ms': 1e3 * statistics.median(ordered) if ordered else float('nan'),
+            'latency_p99_ms': 1e3 * ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
+            if ordered
+            else float('nan'),
+        }
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=20)
+        spinner.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=8.0)
+    args = parser.parse_args()
+    print(
+        '| executor | requested Hz | received Hz | CPU (1 core) | late samples | skipped | '
+        'latency median ms | p99 ms |'
+    )
+    print('| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |')
+    domain = 40
+    for executor_name in ('events', 'single'):
+        for rate in (1000.0, 2000.0, 5000.0, 10000.0):
+            domain += 1
+            row = measure(executor_name, rate, args.seconds, domain)
+            print(
+                f'| {executor_name} | {rate:.0f} | {row["received_hz"]:.0f} | '
+                f'{100 * row["cpu_share"]:.0f} % | {100 * row["late_fraction"]:.1f} % | '
+                f'{row["skipped"]:.0f} | {row["latency_median_ms"]:.2f} | '
+                f'{row["latency_p99_ms"]:.2f} |',
+                flush=True,
+            )
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
