@@ -10,6 +10,10 @@ PACKAGE = 'mems_accel'
 EXECUTABLES = {
     'sensor_node': 'mems_accel.ros.node:main',
     'design': 'mems_accel.cli.design:main',
+    'scenario': 'mems_accel.cli.scenario:main',
+    'replay': 'mems_accel.cli.replay:main',
+    'play': 'mems_accel.ros.play:main',
+    'record': 'mems_accel.ros.record:main',
 }
 
 setup(

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+
 from .constants import AXES
 from .dynamics import NS_PER_S
 from .inputs import InputSegments, hold_commands
@@ -136,6 +138,10 @@ class LiveSensor:
             outcome, stamp_ns = 'future', now
         elif stamp_ns < now - self.max_command_latency_ns:
             outcome, stamp_ns = 'late', now
+        stream = self._commands[kind]
+        if self.hold == 'zoh' and stream and stream[-1][0] <= stamp_ns and stream[-1][1] == triple:
+            # The held value again, from a later stamp: the input does not change.
+            return self._count(outcome)
         saved = (
             self._anchor_ns,
             dict(self._anchor_states),
@@ -149,7 +155,7 @@ class LiveSensor:
         stream.append((stamp_ns, (triple[0], triple[1], triple[2])))
         stream.sort(key=lambda item: item[0])
         self._rebuild()
-        if not self._finite_at(max(self._last_ns, stamp_ns)):
+        if not self._finite():
             (
                 self._anchor_ns,
                 self._anchor_states,
@@ -158,6 +164,9 @@ class LiveSensor:
                 self._trailing,
             ) = saved
             return self._reject(f'{kind} command {triple} would drive the state non-finite')
+        return self._count(outcome)
+
+    def _count(self, outcome: Outcome) -> Outcome:
         self.counters.applied += 1
         if outcome == 'late':
             self.counters.late += 1
@@ -170,8 +179,27 @@ class LiveSensor:
         self.counters.last_rejection = reason
         return 'rejected'
 
-    def _finite_at(self, t_ns: int) -> bool:
-        states = [self._trajectories[axis].state_at(t_ns) for axis in AXES]
+    def _finite(self) -> bool:
+        """Whether the input and the state at the last sample stay finite.
+
+        Checked on the input segments (force, slope and their ratios to m and k, which the
+        closed forms use) and by evaluating at the last sample: never later, since the
+        walkers must not run ahead of the samples still to come.
+        """
+        for axis in AXES:
+            segments = self._segments[axis]
+            model = self.axes[axis]
+            with np.errstate(over='ignore', invalid='ignore'):
+                terms = (
+                    segments.force_n,
+                    segments.slope_n_per_s,
+                    segments.force_n / model.proof_mass_kg,
+                    segments.slope_n_per_s / model.proof_mass_kg,
+                    segments.force_n / model.stiffness_n_per_m,
+                )
+                if not all(np.all(np.isfinite(term)) for term in terms):
+                    return False
+        states = [self._trajectories[axis].state_at(self._last_ns) for axis in AXES]
         return all(math.isfinite(s.x_m) and math.isfinite(s.v_m_per_s) for s in states)
 
     # -- model changes ----------------------------------------------------------------------
@@ -249,6 +277,7 @@ class LiveSensor:
                 if kind == 'accel':
                     held = held.scaled(self.axes[axis].proof_mass_kg)
                 segments[axis] = segments[axis] + held
+        self._segments = segments
         # Two walkers over the same input: one follows the samples, one trails at the anchor
         # (where late commands may still land) so that moving the anchor costs one step.
         self._trajectories, self._trailing = (

@@ -120,6 +120,79 @@ class AxisRun:
     contacts: tuple[ContactEvent, ...]
 
 
+class PreparedAxis:
+    """One axis with its end stops, prepared once for evaluation at any stamps, in chunks.
+
+    Fast path: when a bound on ``|x|`` over every input segment (up to ``end_ns``) stays
+    inside the stops, no contact is possible and the drift-free vectorized evaluation is the
+    answer. Otherwise :class:`~mems_accel.trajectory.AxisTrajectory` walks the segments to
+    ``end_ns``, finds every contact and release, and samples are evaluated (vectorized) from
+    the start of their piece.
+
+    Parameters
+    ----------
+    osc, gap_m, segments
+        The axis, the travel to either stop [m] and its input.
+    start_ns, end_ns
+        The proof mass is at rest at ``start_ns``; stamps up to ``end_ns`` are evaluated.
+    """
+
+    def __init__(
+        self, osc: Oscillator, gap_m: float, segments: InputSegments, *, start_ns: int, end_ns: int
+    ) -> None:
+        self.osc = osc
+        self.gap_m = gap_m
+        self.start_ns = start_ns
+        self._states = segment_states(osc, segments, start_ns)
+        seen = self._states.segments
+        end = max(end_ns, int(seen.start_ns[-1]))
+        lengths = np.append(np.diff(seen.start_ns), end - int(seen.start_ns[-1])) / NS_PER_S
+        bounds = contact_bound(
+            osc,
+            self._states.x_m,
+            self._states.v_m_per_s,
+            seen.force_n,
+            seen.slope_n_per_s,
+            0.0,
+            lengths,
+        )
+        self.contacts: tuple[ContactEvent, ...] = ()
+        self._pieces: tuple[IntArray, FloatArray, FloatArray] | None = None
+        if float(bounds.max(initial=0.0)) <= gap_m:
+            return
+        trajectory = AxisTrajectory(osc, gap_m, segments, start_ns, record=True)
+        trajectory.state_at(end)
+        pieces = trajectory.pieces
+        base = np.array([p.base_ns for p in pieces], dtype=np.int64)
+        offset = np.array([p.offset_s for p in pieces])
+        fields = np.array(
+            [
+                [p.state.x_m, p.state.v_m_per_s, p.force_n, p.slope_n_per_s, p.state.stop]
+                for p in pieces
+            ]
+        )
+        self._pieces = (base, offset, fields)
+        self.contacts = tuple(trajectory.contacts)
+
+    def evaluate(self, stamps_ns: IntArray | ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Displacement [m] and velocity [m/s] at ``stamps_ns`` [int ns]."""
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        if self._pieces is None:
+            return evaluate(self.osc, self._states, stamps)
+        base, offset, fields = self._pieces
+        keys = base + np.ceil(offset * NS_PER_S).astype(np.int64)
+        index = np.searchsorted(keys, stamps, side='right') - 1
+        if stamps.size and index.min() < 0:
+            message = f'output stamp {stamps.min()} ns is before the start {self.start_ns} ns'
+            raise CommandError(message)
+        tau = (stamps - base[index]) / NS_PER_S - offset[index]
+        row = fields[index]
+        x, v = propagate(self.osc, row[:, 0], row[:, 1], row[:, 2], row[:, 3], tau)
+        stop = row[:, 4]
+        gap = self.gap_m
+        return np.where(stop != 0, stop * gap, np.clip(x, -gap, gap)), np.where(stop != 0, 0.0, v)
+
+
 def simulate_axis_with_stops(
     osc: Oscillator,
     gap_m: float,
@@ -128,43 +201,9 @@ def simulate_axis_with_stops(
     *,
     start_ns: int,
 ) -> AxisRun:
-    """Like :func:`simulate_axis` from rest at ``start_ns``, with the stops at ``+-gap_m``.
-
-    Fast path: when a bound on ``|x|`` over every input segment stays inside the gap, no
-    contact is possible and the drift-free vectorized evaluation is the answer. Otherwise
-    :class:`~mems_accel.trajectory.AxisTrajectory` walks the segments, finds every contact
-    and release, and the samples are evaluated (vectorized) from the start of their piece.
-    """
+    """Like :func:`simulate_axis` from rest at ``start_ns``, with the stops at ``+-gap_m``."""
     stamps = np.asarray(stamps_ns, dtype=np.int64)
-    states = segment_states(osc, segments, start_ns)
-    seen = states.segments
-    lengths = np.diff(seen.start_ns) / NS_PER_S
-    end = max(int(stamps.max()) if stamps.size else start_ns, int(seen.start_ns[-1]))
-    lengths = np.append(lengths, (end - int(seen.start_ns[-1])) / NS_PER_S)
-    bounds = contact_bound(
-        osc, states.x_m, states.v_m_per_s, seen.force_n, seen.slope_n_per_s, 0.0, lengths
-    )
-    if float(bounds.max(initial=0.0)) <= gap_m:
-        x, v = evaluate(osc, states, stamps)
-        return AxisRun(x, v, ())
-    trajectory = AxisTrajectory(osc, gap_m, segments, start_ns, record=True)
-    trajectory.state_at(end)
-    pieces = trajectory.pieces
-    base = np.array([p.base_ns for p in pieces], dtype=np.int64)
-    offset = np.array([p.offset_s for p in pieces])
-    keys = base + np.ceil(offset * NS_PER_S).astype(np.int64)
-    index = np.searchsorted(keys, stamps, side='right') - 1
-    if stamps.size and index.min() < 0:
-        raise CommandError(f'output stamp {stamps.min()} ns is before the start {start_ns} ns')
-    tau = (stamps - base[index]) / NS_PER_S - offset[index]
-    field = np.array(
-        [
-            [p.state.x_m, p.state.v_m_per_s, p.force_n, p.slope_n_per_s, p.state.stop]
-            for p in pieces
-        ]
-    )[index]
-    x, v = propagate(osc, field[:, 0], field[:, 1], field[:, 2], field[:, 3], tau)
-    stop = field[:, 4]
-    x = np.where(stop != 0, stop * gap_m, np.clip(x, -gap_m, gap_m))
-    v = np.where(stop != 0, 0.0, v)
-    return AxisRun(x, v, tuple(trajectory.contacts))
+    end = int(stamps.max()) if stamps.size else start_ns
+    prepared = PreparedAxis(osc, gap_m, segments, start_ns=start_ns, end_ns=end)
+    x, v = prepared.evaluate(stamps)
+    return AxisRun(x, v, prepared.contacts)

@@ -121,3 +121,15 @@ def test_contact_is_counted_and_bounded() -> None:
     assert max(xs) == X.stop_m  # d0 - contact_gap: C stays finite
     assert live.counters.contacts == 1 and live.counters.per_axis_contacts['x'] == 1
     assert live.sample(T0 + 2 * MS).at_stop == (1, 0, 0)
+
+
+def test_a_command_stamped_ahead_of_the_samples_leaves_earlier_samples_alone() -> None:
+    # Under sim time a command can arrive before the samples up to its stamp are published.
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    live.sample(T0)
+    t_cmd = T0 + 10 * MS
+    assert live.command('accel', t_cmd, [100.0, 0, 0], now_ns=t_cmd) == 'applied'
+    stamps = np.array([T0 + k * MS for k in range(1, 30)])
+    xs = np.array([live.sample(int(t)).displacement_m[0] for t in stamps])
+    np.testing.assert_allclose(xs, _step(stamps, t_cmd, 100.0), rtol=0, atol=1e-12 * M * 100 / K)
+    assert np.all(xs[stamps <= t_cmd] == 0.0)

@@ -1,1 +1,2 @@
-"""The ROS side: the live node and the message conversion (imports rclpy where needed)."""
+"""The ROS side: everything that imports rclpy (the node, play, record) and the message
+conversion that both the node and the bag tools use."""

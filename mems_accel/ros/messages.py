@@ -194,3 +194,89 @@ def diagnostic_array(
     return factory.type('diagnostic_msgs/msg/DiagnosticArray')(
         header=factory.header(stamp_ns, ''), status=status
     )
+
+
+# -- CDR in bulk ------------------------------------------------------------------------------
+# Every message mems_accel writes is a Header followed by float64 only, so for one frame_id
+# all messages of a type have one layout: they are built for many samples at once as a numpy
+# record array and sliced. Tests hold the bytes equal to rosbags' own serializer.
+
+_CDR_LE: Final = b'\x00\x01\x00\x00'  # encapsulation: CDR, little endian
+_IMU_DOUBLES: Final = 37  # quaternion 4, 9, vector 3, 9, vector 3, 9
+
+
+def _cdr_layout(frame_id: str, doubles: int) -> np.dtype[Any]:
+    name = frame_id.encode() + b'\x00'
+    start = 12 + len(name)  # payload offset after sec, nanosec, string length and text
+    data = 4 + (start + 7) // 8 * 8
+    return np.dtype(
+        {
+            'names': ['encapsulation', 'sec', 'nanosec', 'length', 'frame', 'data'],
+            'formats': ['V4', '<i4', '<u4', '<u4', f'S{len(name)}', ('<f8', (doubles,))],
+            'offsets': [0, 4, 8, 12, 16, data],
+            'itemsize': data + 8 * doubles,
+        }
+    )
+
+
+def encode_stamped(
+    stamps_ns: np.ndarray,
+    frame_id: str,
+    doubles: np.ndarray,
+) -> tuple[bytes, int]:
+    """CDR of N messages ``Header + doubles[i]``: the bytes and the size of one message."""
+    layout = _cdr_layout(frame_id, doubles.shape[1])
+    records = np.zeros(stamps_ns.size, dtype=layout)
+    sec, nanosec = np.divmod(stamps_ns.astype(np.int64), NS_PER_S)
+    records['encapsulation'] = np.void(_CDR_LE)
+    records['sec'] = sec
+    records['nanosec'] = nanosec
+    records['length'] = len(frame_id.encode()) + 1
+    records['frame'] = frame_id.encode()
+    records['data'] = doubles
+    return records.tobytes(), layout.itemsize
+
+
+def output_payloads(
+    stamps_ns: np.ndarray,
+    frame_id: str,
+    displacement_m: np.ndarray,
+    capacitance_f: np.ndarray,
+    acceleration_mps2: np.ndarray,
+    covariance: Sequence[float] = (0.0,) * 9,
+) -> dict[str, tuple[bytes, int]]:
+    """CDR of the three outputs for N samples: topic -> (bytes, size of one message)."""
+    count = stamps_ns.size
+    imu = np.zeros((count, _IMU_DOUBLES))
+    imu[:, 3] = 1.0  # orientation w: the identity, marked not provided below
+    imu[:, 4:13] = _NOT_PROVIDED
+    imu[:, 16:25] = _NOT_PROVIDED
+    imu[:, 25:28] = acceleration_mps2
+    imu[:, 28:37] = np.asarray(covariance, dtype=np.float64)
+    return {
+        'displacement': encode_stamped(stamps_ns, frame_id, displacement_m),
+        'capacitance': encode_stamped(stamps_ns, frame_id, capacitance_f),
+        'imu/data_raw': encode_stamped(stamps_ns, frame_id, imu),
+    }
+
+
+def command_payloads(
+    stamps_ns: np.ndarray, frame_id: str, values: np.ndarray
+) -> tuple[bytes, int]:
+    """CDR of N AccelStamped or WrenchStamped commands (same layout: 6 doubles)."""
+    doubles = np.zeros((stamps_ns.size, 6))
+    doubles[:, :3] = values
+    return encode_stamped(stamps_ns, frame_id, doubles)
+
+
+def split_payloads(blob: bytes, size: int) -> list[memoryview]:
+    """The messages of :func:`encode_stamped` as zero-copy slices."""
+    view = memoryview(blob)
+    return [view[start : start + size] for start in range(0, len(blob), size)]
+
+
+def header_stamp_ns(data: bytes | memoryview) -> int:
+    """The header stamp of a serialized message that starts with a std_msgs/Header."""
+    sec = int.from_bytes(bytes(data[4:8]), 'little', signed=True)
+    nanosec = int.from_bytes(bytes(data[8:12]), 'little')
+    return sec * NS_PER_S + nanosec

@@ -1,0 +1,65 @@
+"""``replay IN_BAG --out OUT_BAG``: the node's model over a bag's commands, offline."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from ..params import NodeSettings, load_parameter_file, parse_assignments
+from ..replay import replay, terminal_progress
+from .common import ArgumentParser, add_parameter_options, run, sensor_params
+
+PROG = 'replay'
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = ArgumentParser(
+        prog=PROG,
+        description='Run the sensor model over the commands of a bag and write '
+        'what the node would publish (displacement, capacitance, imu/data_raw, on the grid of '
+        'the output rate), the commands, and the parameters used.',
+    )
+    parser.add_argument('in_bag', metavar='IN_BAG')
+    parser.add_argument('--out', required=True, metavar='OUT_BAG')
+    add_parameter_options(parser)
+    parser.add_argument(
+        '--rate',
+        type=float,
+        metavar='HZ',
+        help='output rate [Hz] (default: output_rate_hz); any rate, e.g. 1e6 '
+        'to resolve the 6.66 kHz ringing',
+    )
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--force', action='store_true', help='replace an existing --out')
+    args = parser.parse_args(argv)
+    if args.rate is not None and not 0.0 < args.rate <= 1e9:
+        parser.error(f'--rate {args.rate:g}: must be in (0, 1e9] Hz')
+    params = sensor_params(args)
+    values = load_parameter_file(args.params_file) if args.params_file else {}
+    values.update(parse_assignments(args.assignments))
+    settings = NodeSettings.from_values(values)
+    summary = replay(
+        args.in_bag,
+        args.out,
+        params=params,
+        settings=settings,
+        rate_hz=args.rate,
+        storage=args.storage,
+        force=args.force,
+        progress=terminal_progress(PROG),
+    )
+    contacts = sum(summary.contacts.values())
+    print(
+        f'{args.out}: {summary.samples} samples x 3 topics'
+        + (f', {contacts} contacts' if contacts else '')
+    )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``replay``."""
+    return run(_main, argv, PROG)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

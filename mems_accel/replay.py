@@ -1,0 +1,231 @@
+"""Offline replay: the node's model over the commands of a bag, written as the node would.
+
+Deterministic and independent of wall time. The output bag has the node's three output
+topics (same types, stamps on the same grid of the output rate, same frame), the commands
+that drove them, and custom data with the full parameter set, the replay settings and the
+source scenario, so that the bag explains itself. Memory stays bounded: commands are read
+once, outputs are evaluated and written in chunks.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+
+from .bags import (
+    CUSTOM_PARAMETERS,
+    CUSTOM_REPLAY,
+    CUSTOM_SCENARIO,
+    BagError,
+    BagReader,
+    BagWriter,
+    Storage,
+    deserialize,
+)
+from .constants import AXES
+from .dynamics import NS_PER_S
+from .inputs import IntArray
+from .params import NodeSettings, SensorParams
+from .ros.messages import (
+    COMMAND_TYPES,
+    OUTPUT_TYPES,
+    output_payloads,
+    read_command,
+    split_payloads,
+)
+from .sensor import Commands, Sensor
+from .simulate import PreparedAxis
+
+CHUNK: Final = 65_536
+
+
+@dataclass(frozen=True)
+class CommandLog:
+    """The commands of a bag: per command topic, stamps [int ns], values (N, 3), raw bytes."""
+
+    streams: dict[str, tuple[IntArray, np.ndarray]]
+    raw: list[tuple[str, int, bytes]]
+    start_ns: int
+    end_ns: int
+    scenario: object
+
+
+@dataclass(frozen=True)
+class ReplaySummary:
+    """What a replay wrote."""
+
+    samples: int
+    start_ns: int
+    end_ns: int
+    contacts: dict[str, int]
+
+
+def read_commands(path: str | Path) -> CommandLog:
+    """Every command in a bag, with its header stamp.
+
+    Raises
+    ------
+    BagError
+        No command topic, a command topic of another type, or a corrupt bag.
+    """
+    with BagReader(path) as reader:
+        topics = reader.topics
+        present = [topic for topic in COMMAND_TYPES if topic in topics]
+        if not present:
+            raise BagError(
+                f'{path}: no accel_cmd or force_cmd topic (has: '
+                f'{", ".join(sorted(topics)) or "none"})'
+            )
+        for topic in present:
+            if topics[topic] != COMMAND_TYPES[topic]:
+                raise BagError(
+                    f'{path}: {topic} is {topics[topic]}, expected {COMMAND_TYPES[topic]}'
+                )
+        stamps: dict[str, list[int]] = {topic: [] for topic in present}
+        values: dict[str, list[tuple[float, float, float]]] = {topic: [] for topic in present}
+        raw: list[tuple[str, int, bytes]] = []
+        for topic, stamp, data in reader.raw(present):
+            try:
+                message = deserialize(data, topics[topic])
+            except Exception as error:
+                raise BagError(f'{path}: corrupt message on {topic}: {error}') from None
+            command = read_command(topic, message)
+            stamps[topic].append(command.stamp_ns or stamp)
+            values[topic].append(command.values)
+            raw.append((topic, stamp, bytes(data)))
+        if not raw:
+            raise BagError(f'{path}: the command topics hold no message')
+        streams = {
+            topic: (
+                np.array(stamps[topic], dtype=np.int64),
+                np.array(values[topic]).reshape(-1, 3),
+            )
+            for topic in present
+        }
+        first = min(int(s.min()) for s, _ in streams.values() if s.size)
+        last = max(int(s.max()) for s, _ in streams.values() if s.size)
+        return CommandLog(
+            streams,
+            raw,
+            min(first, reader.start_ns),
+            max(last, reader.end_ns),
+            reader.custom(CUSTOM_SCENARIO),
+        )
+
+
+def grid(start_ns: int, end_ns: int, rate_hz: float) -> IntArray:
+    """The node's sample grid: multiples of the rounded period from ``start_ns`` on."""
+    period = max(1, round(NS_PER_S / rate_hz))
+    first = -(-start_ns // period) * period
+    return np.arange(first, end_ns + 1, period, dtype=np.int64)
+
+
+def replay(
+    in_path: str | Path,
+    out_path: str | Path,
+    *,
+    params: SensorParams,
+    settings: NodeSettings,
+    rate_hz: float | None = None,
+    storage: Storage = 'mcap',
+    force: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> ReplaySummary:
+    """Replay the commands of ``in_path`` through the model into ``out_path``."""
+    log = read_commands(in_path)
+    rate = rate_hz or settings.output_rate_hz
+    sensor = Sensor(params)
+    accel = log.streams.get('accel_cmd')
+    force_cmd = log.streams.get('force_cmd')
+    segments = sensor.input_segments(
+        accel_mps2=None if accel is None else Commands(*accel),
+        force_n=None if force_cmd is None else Commands(*force_cmd),
+    )
+    stamps = grid(log.start_ns, log.end_ns, rate)
+    prepared = {
+        axis: PreparedAxis(
+            sensor.axes[axis].oscillator,
+            sensor.axes[axis].stop_m,
+            segments[axis],
+            start_ns=log.start_ns,
+            end_ns=log.end_ns,
+        )
+        for axis in AXES
+    }
+    custom = {
+        CUSTOM_PARAMETERS: {**params.to_values(), 'frame_id': settings.frame_id},
+        CUSTOM_REPLAY: {
+            'source': str(in_path),
+            'rate_hz': rate,
+            'start_ns': log.start_ns,
+            'end_ns': log.end_ns,
+            'contacts': {a: len(p.contacts) for a, p in prepared.items()},
+        },
+    }
+    if log.scenario is not None:
+        custom[CUSTOM_SCENARIO] = log.scenario
+    commands = sorted(log.raw, key=lambda item: item[1])
+    next_command = 0
+    with BagWriter(out_path, storage=storage, force=force, custom=custom) as bag:
+        for topic, kind in {**OUTPUT_TYPES, **{t: COMMAND_TYPES[t] for t in log.streams}}.items():
+            bag.add_topic(topic, kind)
+        for first in range(0, stamps.size, CHUNK):
+            chunk = stamps[first : first + CHUNK]
+            while next_command < len(commands) and commands[next_command][1] <= chunk[-1]:
+                topic, stamp, data = commands[next_command]
+                bag.write(topic, stamp, data)
+                next_command += 1
+            _write_outputs(bag, sensor, prepared, chunk, settings.frame_id)
+            if progress is not None:
+                progress(min(1.0, (first + chunk.size) / stamps.size))
+        for topic, stamp, data in commands[next_command:]:
+            bag.write(topic, stamp, data)
+    return ReplaySummary(
+        int(stamps.size),
+        log.start_ns,
+        log.end_ns,
+        {axis: len(p.contacts) for axis, p in prepared.items()},
+    )
+
+
+def _write_outputs(
+    bag: BagWriter,
+    sensor: Sensor,
+    prepared: dict[str, PreparedAxis],
+    stamps: IntArray,
+    frame_id: str,
+) -> None:
+    x = np.zeros((stamps.size, 3))
+    capacitance = np.zeros_like(x)
+    reading = np.zeros_like(x)
+    for column, axis in enumerate(AXES):
+        model = sensor.axes[axis]
+        x[:, column] = prepared[axis].evaluate(stamps)[0]
+        capacitance[:, column] = model.capacitance_f(x[:, column])
+        reading[:, column] = model.reading_mps2(x[:, column])
+    payloads = output_payloads(stamps, frame_id, x, capacitance, reading)
+    stamp_list = stamps.tolist()
+    for topic, (blob, size) in payloads.items():
+        bag.write_many(topic, stamp_list, split_payloads(blob, size))
+
+
+def terminal_progress(label: str) -> Callable[[float], None] | None:
+    """A one-line progress bar on stderr when it is a terminal, else None."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(fraction: float) -> None:
+        filled = int(30 * fraction)
+        sys.stderr.write(
+            f'\r{label} [{"#" * filled}{"." * (30 - filled)}] {100 * fraction:5.1f} %'
+        )
+        if fraction >= 1.0:
+            sys.stderr.write('\n')
+        sys.stderr.flush()
+
+    return show

@@ -1,0 +1,147 @@
+"""``play BAG``: publishes a bag's command topics on the ROS graph at recorded pace."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ..bags import BagReader
+from ..cli.common import EXIT_USAGE, ArgumentParser
+from ..errors import MemsAccelError
+from ..ros.messages import COMMAND_TYPES, MessageFactory
+
+PROG = 'play'
+_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _parser() -> ArgumentParser:
+    parser = ArgumentParser(
+        prog=PROG,
+        description='Publish the command topics (accel_cmd, force_cmd) of a bag at '
+        'recorded pace; with --clock also /clock, so a node with use_sim_time follows the bag.',
+    )
+    parser.add_argument('bag', metavar='BAG')
+    parser.add_argument(
+        '--rate',
+        type=float,
+        default=1.0,
+        metavar='FACTOR',
+        help='playback speed factor (default 1.0)',
+    )
+    parser.add_argument(
+        '--clock', action='store_true', help='publish /clock with the bag time before each message'
+    )
+    parser.add_argument(
+        '--clock-period',
+        type=float,
+        default=1e-3,
+        metavar='S',
+        help='with --clock, also advance /clock every S of bag time between '
+        'messages (default 0.001)',
+    )
+    parser.add_argument('--loop', action='store_true', help='play again and again')
+    parser.add_argument(
+        '--wait',
+        type=float,
+        default=10.0,
+        metavar='S',
+        help='wait up to S seconds for a subscriber on every command topic (default 10)',
+    )
+    return parser
+
+
+def _sleep_until(deadline: float) -> None:
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(left, 0.05))
+
+
+def _play(
+    node: Node,
+    args: argparse.Namespace,
+    topics: dict[str, str],
+    items: list[tuple[str, int, bytes]],
+    start_ns: int,
+    end_ns: int,
+) -> None:
+    factory = MessageFactory.for_rclpy()
+    publishers = {
+        topic: node.create_publisher(factory.type(kind), topic, _QOS)
+        for topic, kind in topics.items()
+    }
+    clock = None
+    if args.clock:
+        clock = node.create_publisher(factory.type('rosgraph_msgs/msg/Clock'), '/clock', 10)
+    deadline = time.monotonic() + args.wait
+    waited_for = [*publishers.values(), *([clock] if clock is not None else [])]
+    while time.monotonic() < deadline and not all(p.get_subscription_count() for p in waited_for):
+        time.sleep(0.02)
+    # A matched writer does not mean the reader has matched it back yet; a first message sent
+    # before that arrives only with the next reliable heartbeat, late. Let discovery settle.
+    time.sleep(0.5)
+    rate = args.rate
+    step_ns = max(1, round(args.clock_period * 1e9))
+    clock_type = factory.type('rosgraph_msgs/msg/Clock')
+
+    def tick(stamp_ns: int) -> None:
+        if clock is not None:
+            clock.publish(clock_type(clock=factory.time(stamp_ns)))
+
+    while True:
+        wall0 = time.monotonic()
+        last_clock = start_ns
+        tick(start_ns)
+        for topic, stamp, data in items:
+            while clock is not None and last_clock + step_ns < stamp:
+                last_clock += step_ns
+                _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate)
+                tick(last_clock)
+            _sleep_until(wall0 + (stamp - start_ns) / 1e9 / rate)
+            tick(stamp)
+            last_clock = stamp
+            publishers[topic].publish(data)
+        tick(end_ns)
+        if not args.loop:
+            break
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``play``."""
+    args = _parser().parse_args(argv)
+    if not args.rate > 0.0:
+        print(f'{PROG}: error: --rate must be positive', file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        with BagReader(args.bag) as reader:
+            topics = {t: k for t, k in reader.topics.items() if t in COMMAND_TYPES}
+            if not topics:
+                raise MemsAccelError(f'{args.bag}: no accel_cmd or force_cmd topic')
+            items = [(t, s, bytes(d)) for t, s, d in reader.raw(topics)]
+            start_ns, end_ns = reader.start_ns, reader.end_ns
+    except MemsAccelError as error:
+        print(f'{PROG}: error: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    rclpy.init()
+    node = Node('mems_accel_play')
+    try:
+        _play(node, args, topics, items, start_ns, end_ns)
+        time.sleep(0.2)  # let the last messages leave before the publishers go
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
