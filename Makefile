@@ -31,11 +31,18 @@ pytest: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)
-	@echo 'make demo: the end-to-end demo lands with the analysis issue; meanwhile:'
+	@mkdir -p demo/out
 	$(BIN)/design
+	$(BIN)/scenario step --out demo/out/step --force
+	$(BIN)/replay demo/out/step --out demo/out/step_vacuum --rate 1e6 --force
+	$(BIN)/replay demo/out/step --out demo/out/step_air --rate 1e6 --force \
+		--set damping_n_s_per_m=1e-6
+	@echo 'make demo: bags in demo/out/ (the analysis and figures come with analyze)'
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_simulator.py
+	$(BIN)/python bench/bench_replay.py
+	$(BIN)/python bench/bench_node.py
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache .mypy_cache .ruff_cache

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import struct
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
@@ -280,3 +281,34 @@ def header_stamp_ns(data: bytes | memoryview) -> int:
     sec = int.from_bytes(bytes(data[4:8]), 'little', signed=True)
     nanosec = int.from_bytes(bytes(data[8:12]), 'little')
     return sec * NS_PER_S + nanosec
+
+
+class SampleEncoder:
+    """CDR of one sample's three outputs with ``struct``: the live node's hot path.
+
+    Byte for byte what :func:`output_payloads` makes for one sample (a test holds them equal);
+    publishing bytes skips building, converting and serializing message objects.
+    """
+
+    def __init__(self, frame_id: str) -> None:
+        name = frame_id.encode() + b'\x00'
+        vector = _cdr_layout(frame_id, 3)
+        padding = vector.fields['data'][1] - 16 - len(name)
+        self._frame = struct.pack('<I', len(name)) + name + b'\x00' * padding
+        self._imu_head = struct.pack('<4d', 0.0, 0.0, 0.0, 1.0) + _NOT_PROVIDED.tobytes()
+        self._imu_mid = struct.pack('<3d', 0.0, 0.0, 0.0) + _NOT_PROVIDED.tobytes()
+        self._imu_tail = bytes(72)  # linear_acceleration_covariance: no noise model active
+
+    def encode(self, sample: Sample) -> dict[str, bytes]:
+        """topic -> CDR bytes of one sample."""
+        sec, nanosec = divmod(sample.stamp_ns, NS_PER_S)
+        header = _CDR_LE + struct.pack('<iI', sec, nanosec) + self._frame
+        return {
+            'displacement': header + struct.pack('<3d', *sample.displacement_m),
+            'capacitance': header + struct.pack('<3d', *sample.capacitance_f),
+            'imu/data_raw': header
+            + self._imu_head
+            + self._imu_mid
+            + struct.pack('<3d', *sample.acceleration_mps2)
+            + self._imu_tail,
+        }

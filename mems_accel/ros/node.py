@@ -44,6 +44,7 @@ from .messages import (
     DIAGNOSTICS_TOPIC,
     OUTPUT_TYPES,
     MessageFactory,
+    SampleEncoder,
     diagnostic_array,
     read_command,
 )
@@ -93,6 +94,7 @@ class SensorNode(Node):
         self._settings = NodeSettings.from_values(values)
         self._axes = build_axes(self._params)
         self._factory = MessageFactory.for_rclpy()
+        self._encoder = SampleEncoder(self._settings.frame_id)
         self._live: LiveSensor | None = None
         self._next_ns = 0
         self._published = 0
@@ -212,11 +214,11 @@ class SensorNode(Node):
             self._next_ns += (due - 1) * period
             due = 1
         self._caught_up += due - 1
-        frame = self._settings.frame_id
+        encoder = self._encoder
         for _ in range(due):
             sample = live.sample(self._next_ns)
-            for topic, message in self._factory.outputs(sample, frame).items():
-                self._outputs[topic].publish(message)
+            for topic, payload in encoder.encode(sample).items():
+                self._outputs[topic].publish(payload)
             self._published += 1
             self._next_ns += period
 
