@@ -206,10 +206,15 @@ _CDR_LE: Final = b'\x00\x01\x00\x00'  # encapsulation: CDR, little endian
 _IMU_DOUBLES: Final = 37  # quaternion 4, 9, vector 3, 9, vector 3, 9
 
 
+def _data_offset(frame_id: str) -> int:
+    """Byte offset of the first float64 after a Header with this frame_id (8-aligned)."""
+    start = 12 + len(frame_id.encode()) + 1  # payload: sec, nanosec, length, text and NUL
+    return 4 + (start + 7) // 8 * 8
+
+
 def _cdr_layout(frame_id: str, doubles: int) -> np.dtype[Any]:
     name = frame_id.encode() + b'\x00'
-    start = 12 + len(name)  # payload offset after sec, nanosec, string length and text
-    data = 4 + (start + 7) // 8 * 8
+    data = _data_offset(frame_id)
     return np.dtype(
         {
             'names': ['encapsulation', 'sec', 'nanosec', 'length', 'frame', 'data'],
@@ -292,8 +297,7 @@ class SampleEncoder:
 
     def __init__(self, frame_id: str) -> None:
         name = frame_id.encode() + b'\x00'
-        vector = _cdr_layout(frame_id, 3)
-        padding = vector.fields['data'][1] - 16 - len(name)
+        padding = _data_offset(frame_id) - 16 - len(name)
         self._frame = struct.pack('<I', len(name)) + name + b'\x00' * padding
         self._imu_head = struct.pack('<4d', 0.0, 0.0, 0.0, 1.0) + _NOT_PROVIDED.tobytes()
         self._imu_mid = struct.pack('<3d', 0.0, 0.0, 0.0) + _NOT_PROVIDED.tobytes()
