@@ -21,8 +21,8 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 test: lint typecheck pytest
 
 lint: $(STAMP)
-	$(BIN)/ruff check mems_accel test bench
-	$(BIN)/ruff format --check mems_accel test bench
+	$(BIN)/ruff check mems_accel test bench demo
+	$(BIN)/ruff format --check mems_accel test bench demo
 
 typecheck: $(STAMP)
 	$(BIN)/mypy --strict $(CORE)
@@ -31,13 +31,7 @@ pytest: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)
-	@mkdir -p demo/out
-	$(BIN)/design
-	$(BIN)/scenario step --out demo/out/step --force
-	$(BIN)/replay demo/out/step --out demo/out/step_vacuum --rate 1e6 --force
-	$(BIN)/replay demo/out/step --out demo/out/step_air --rate 1e6 --force \
-		--set damping_n_s_per_m=1e-6
-	@echo 'make demo: bags in demo/out/ (the analysis and figures come with analyze)'
+	$(BIN)/python demo/run_demo.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_simulator.py

@@ -12,6 +12,7 @@ EXECUTABLES = {
     'design': 'mems_accel.cli.design:main',
     'scenario': 'mems_accel.cli.scenario:main',
     'replay': 'mems_accel.cli.replay:main',
+    'analyze': 'mems_accel.cli.analyze:main',
     'play': 'mems_accel.ros.play:main',
     'record': 'mems_accel.ros.record:main',
 }

@@ -46,3 +46,4 @@ mems_accel:
     output_rate_hz: 1000.0
     frame_id: imu_link
     max_command_latency_s: 0.005
+    output_delay_s: 0.0               # > 0: samples wait this long for late commands

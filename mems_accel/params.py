@@ -326,6 +326,16 @@ _NODE: Final = (
         description='a command stamped up to this far '
         'in the past acts from its stamp; older ones act on arrival',
     ),
+    ParamSpec(
+        name='output_delay_s',
+        default=0.0,
+        unit='s',
+        minimum=0.0,
+        maximum=1.0,
+        runtime=True,
+        description='publish each sample this long after its stamp, so that commands '
+        'arriving up to this late are in it (at most max_command_latency_s)',
+    ),
 )
 
 
@@ -512,9 +522,16 @@ class NodeSettings:
     output_rate_hz: float = 1000.0
     frame_id: str = 'imu_link'
     max_command_latency_s: float = 0.005
+    output_delay_s: float = 0.0
 
     def __post_init__(self) -> None:
         check_values(asdict(self))
+        if self.output_delay_s > self.max_command_latency_s:
+            raise ParameterError(
+                'output_delay_s',
+                f'{self.output_delay_s:g} s exceeds max_command_latency_s = '
+                f'{self.max_command_latency_s:g} s: later commands would act on arrival',
+            )
 
     @classmethod
     def from_values(cls, values: Mapping[str, object]) -> NodeSettings:

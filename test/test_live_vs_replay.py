@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from ros_support import NodeProcess, isolated_env, new_domain
 
 from mems_accel.bags import BagReader
@@ -45,7 +46,18 @@ def test_recorded_live_run_equals_the_replay(tmp_path: Path) -> None:
     )
     domain = new_domain()
     env = isolated_env(domain)
-    node = NodeProcess(domain, ['-p', 'use_sim_time:=true'])
+    # Samples wait 50 ms for late commands, so each is final when published (loaded CI).
+    node = NodeProcess(
+        domain,
+        [
+            '-p',
+            'use_sim_time:=true',
+            '-p',
+            'max_command_latency_s:=0.1',
+            '-p',
+            'output_delay_s:=0.05',
+        ],
+    )
     record = subprocess.Popen(
         [
             str(BIN / 'record'),
@@ -63,10 +75,12 @@ def test_recorded_live_run_equals_the_replay(tmp_path: Path) -> None:
         text=True,
     )
     try:
-        outputs = {f'record: {t} has a publisher' for t in ('displacement', 'imu/data_raw')}
+        outputs = {
+            f'record: {t} has a publisher' for t in ('displacement', 'capacitance', 'imu/data_raw')
+        }
         _wait_for_lines(record, outputs, timeout=30.0)
         played = subprocess.run(
-            [str(BIN / 'play'), str(commands), '--clock'],
+            [str(BIN / 'play'), str(commands), '--clock', '--subscribers', '2', '--tail', '0.05'],
             env=env,
             capture_output=True,
             text=True,
@@ -94,3 +108,11 @@ def test_recorded_live_run_equals_the_replay(tmp_path: Path) -> None:
     b = np.array([offline[s] for s in stamps])
     # Same core, same grid, same inputs: equal to rounding (measured 5e-19 m).
     assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(b))
+    # The analysis of the live bag is that of its replay (parameters asked from the node).
+    from mems_accel.analysis import analyze, load_run
+
+    found_live = analyze(load_run(recorded))['x']
+    found_replay = analyze(load_run(replayed))['x']
+    assert found_live['input'] == found_replay['input'] == 'step'
+    assert found_live['steady_state_m'] == pytest.approx(found_replay['steady_state_m'], rel=1e-12)
+    assert found_live['max_error_vs_closed_form_m'] < 1e-12 * found_live['steady_state_m']

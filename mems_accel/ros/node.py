@@ -202,8 +202,9 @@ class SensorNode(Node):
         return live
 
     def _on_tick(self) -> None:
-        now = self._now_ns()
-        live = self._ensure_started(now)
+        clock = self._now_ns()
+        live = self._ensure_started(clock)
+        now = clock - seconds_to_ns(self._settings.output_delay_s)  # publishable up to here
         if live is None or now < self._next_ns:
             return
         period = self._period_ns()

@@ -46,7 +46,23 @@ def _parser() -> ArgumentParser:
         help='with --clock, also advance /clock every S of bag time between '
         'messages (default 0.001)',
     )
+    parser.add_argument(
+        '--tail',
+        type=float,
+        default=0.0,
+        metavar='S',
+        help='with --clock, go on advancing /clock S seconds past the last '
+        'message (for a node with output_delay_s)',
+    )
     parser.add_argument('--loop', action='store_true', help='play again and again')
+    parser.add_argument(
+        '--subscribers',
+        type=int,
+        default=1,
+        metavar='N',
+        help='wait for N subscribers on every command topic (e.g. 2: the node '
+        'and a recorder): messages sent before a reader matches are lost',
+    )
     parser.add_argument(
         '--wait',
         type=float,
@@ -79,18 +95,28 @@ def _play(
         for topic, kind in topics.items()
     }
     clock = None
+    clock_type = factory.type('rosgraph_msgs/msg/Clock')
     if args.clock:
         clock = node.create_publisher(factory.type('rosgraph_msgs/msg/Clock'), '/clock', 10)
     deadline = time.monotonic() + args.wait
     waited_for = [*publishers.values(), *([clock] if clock is not None else [])]
-    while time.monotonic() < deadline and not all(p.get_subscription_count() for p in waited_for):
+
+    def ready() -> bool:
+        commands = all(p.get_subscription_count() >= args.subscribers for p in publishers.values())
+        return commands and all(p.get_subscription_count() for p in waited_for)
+
+    while time.monotonic() < deadline and not ready():
         time.sleep(0.02)
     # A matched writer does not mean the reader has matched it back yet; a first message sent
-    # before that arrives only with the next reliable heartbeat, late. Let discovery settle.
-    time.sleep(0.5)
+    # before that arrives late or not at all. Let discovery settle, holding /clock at the
+    # bag's start meanwhile so that a node on sim time starts there.
+    settle = time.monotonic() + 0.5
+    while time.monotonic() < settle:
+        if clock is not None:
+            clock.publish(clock_type(clock=factory.time(start_ns)))
+        time.sleep(0.05)
     rate = args.rate
     step_ns = max(1, round(args.clock_period * 1e9))
-    clock_type = factory.type('rosgraph_msgs/msg/Clock')
 
     def tick(stamp_ns: int) -> None:
         if clock is not None:
@@ -110,6 +136,11 @@ def _play(
             last_clock = stamp
             publishers[topic].publish(data)
         tick(end_ns)
+        tail_end = end_ns + round(args.tail * 1e9)
+        while clock is not None and last_clock + step_ns <= tail_end:
+            last_clock += step_ns
+            _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate)
+            tick(last_clock)
         if not args.loop:
             break
 

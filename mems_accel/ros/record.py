@@ -7,13 +7,15 @@ import time
 from collections.abc import Sequence
 
 import rclpy
+from rcl_interfaces.srv import GetParameters
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from ..bags import BagWriter
+from ..bags import CUSTOM_PARAMETERS, BagWriter
 from ..cli.common import EXIT_USAGE, ArgumentParser
 from ..errors import MemsAccelError
+from ..params import PARAMETERS, Value
 from ..ros.messages import COMMAND_TYPES, OUTPUT_TYPES, MessageFactory, header_stamp_ns
 
 PROG = 'record'
@@ -42,6 +44,13 @@ def _parser() -> ArgumentParser:
     parser.add_argument(
         '--duration', type=float, metavar='S', help='stop after S seconds of wall time'
     )
+    parser.add_argument(
+        '--node',
+        default='mems_accel',
+        metavar='NAME',
+        help="store this sensor node's parameters in the bag (asked over its "
+        'parameter service; empty: do not ask)',
+    )
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
     return parser
@@ -62,6 +71,32 @@ def _resolve_types(node: Node, topics: list[str], timeout_s: float = 10.0) -> di
     return types
 
 
+def _node_parameters(node: Node, name: str, timeout_s: float = 3.0) -> dict[str, Value] | None:
+    """The sensor node's parameters, asked over its parameter service (None: no answer)."""
+    client = node.create_client(GetParameters, f'/{name}/get_parameters')
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            return None
+        future = client.call_async(GetParameters.Request(names=list(PARAMETERS)))
+        deadline = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if not future.done():
+            return None
+        values = {}
+        for spec, value in zip(PARAMETERS.values(), future.result().values, strict=True):
+            values[spec.name] = (
+                value.string_value
+                if spec.kind is str
+                else value.integer_value
+                if spec.kind is int
+                else value.double_value
+            )
+        return values
+    finally:
+        node.destroy_client(client)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``record``."""
     args = _parser().parse_args(argv)
@@ -74,7 +109,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     bag: BagWriter | None = None
     try:
         types = _resolve_types(node, args.topics)
-        bag = BagWriter(args.out, storage=args.storage, force=args.force).__enter__()
+        parameters = _node_parameters(node, args.node) if args.node else None
+        custom = {} if parameters is None else {CUSTOM_PARAMETERS: parameters}
+        bag = BagWriter(
+            args.out, storage=args.storage, force=args.force, custom=custom
+        ).__enter__()
         with_header = {t for t, kind in types.items() if kind != 'rosgraph_msgs/msg/Clock'}
         subscriptions = []
         for topic, kind in types.items():

@@ -1,0 +1,392 @@
+"""Analysis of an output bag against the paper's closed forms (eqs. 14, 18, 19).
+
+Per axis: the input is classified from the commands in the bag; for a step or a ramp the
+closed-form response for the bag's parameters is computed from the input's onset, and the
+run is measured: oscillation and natural frequency, steady state, peak, overshoot, settling,
+the ramp's lag and oscillatory error, errors against the closed form, contacts, and the error
+of the Imu reading against the commanded acceleration. Values that cannot be measured from the
+data (too short, no oscillation) are None, never invented; ``partial`` lists why.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final, Literal
+
+import numpy as np
+
+from . import closed_form
+from .bags import CUSTOM_PARAMETERS, BagError, BagReader
+from .constants import AXES
+from .dynamics import NS_PER_S, FloatArray
+from .inputs import IntArray
+from .params import SensorParams
+from .replay import read_commands
+from .sensor import Sensor
+
+InputClass = Literal['step', 'ramp', 'sine', 'other', 'none']
+#: Band around the steady state for the settling time.
+SETTLING_BAND: Final = 0.02
+Value = float | int | str | None
+
+
+@dataclass(frozen=True)
+class Run:
+    """An output bag loaded for analysis."""
+
+    path: Path
+    sensor: Sensor
+    stamps_ns: IntArray
+    displacement_m: FloatArray
+    reading_stamps_ns: IntArray
+    reading_mps2: FloatArray
+    accel: tuple[IntArray, FloatArray] | None
+    force: tuple[IntArray, FloatArray] | None
+    contacts: dict[str, int] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+
+def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
+    """Read an output bag (``replay``, ``record`` or ``ros2 bag record`` of the node).
+
+    Raises
+    ------
+    BagError
+        No displacement topic, no parameters (neither in the bag nor given), too few samples.
+    """
+    path = Path(path)
+    with BagReader(path) as reader:
+        if 'displacement' not in reader.topics:
+            raise BagError(f'{path}: no displacement topic: not an output bag')
+        stored = reader.custom(CUSTOM_PARAMETERS)
+        replay_info = reader.custom('mems_accel.replay') or {}
+        stamps, rows = _vectors(reader, 'displacement')
+        reading_stamps, reading = (
+            _vectors(reader, 'imu/data_raw')
+            if 'imu/data_raw' in reader.topics
+            else (np.zeros(0, np.int64), np.zeros((0, 3)))
+        )
+    notes: list[str] = []
+    stored = None if stored is None else {k: v for k, v in stored.items() if k != 'frame_id'}
+    if params is None:
+        if stored is None:
+            raise BagError(f'{path}: no parameters in the bag: give --params-file')
+        params = SensorParams.from_values(stored)
+    elif stored is not None:
+        given = params.to_values()
+        differ = sorted(name for name, value in stored.items() if given.get(name) != value)
+        if differ:
+            notes.append("parameters differ from the bag's: " + ', '.join(differ))
+    if stamps.size < 8:
+        raise BagError(f'{path}: only {stamps.size} displacement samples: too short to analyze')
+    try:
+        log = read_commands(path)
+        accel = log.streams.get('accel_cmd')
+        force = log.streams.get('force_cmd')
+    except BagError:
+        accel = force = None  # a bag of outputs only: the input is unknown
+    return Run(
+        path,
+        Sensor(params),
+        stamps,
+        rows,
+        reading_stamps,
+        reading,
+        accel,
+        force,
+        dict(replay_info.get('contacts', {})),
+        tuple(notes),
+    )
+
+
+def _vectors(reader: BagReader, topic: str) -> tuple[IntArray, FloatArray]:
+    stamps, rows = [], []
+    for _, stamp, message in reader.messages([topic]):
+        vector = message.linear_acceleration if topic == 'imu/data_raw' else message.vector
+        stamps.append(stamp)
+        rows.append((vector.x, vector.y, vector.z))
+    order = np.argsort(np.array(stamps, dtype=np.int64), kind='stable')
+    return np.array(stamps, dtype=np.int64)[order], np.array(rows).reshape(-1, 3)[order]
+
+
+@dataclass(frozen=True)
+class AxisInput:
+    """The force on one axis as the commands give it, and its classification."""
+
+    kind: InputClass
+    onset_ns: int | None
+    level_n: float | None = None  # step: the force
+    slope_n_per_s: float | None = None  # ramp: the slope
+    frequency_hz: float | None = None  # sine
+
+
+def classify(run: Run, column: int) -> AxisInput:
+    """Classify the input of one axis from its commands (step, ramp, sine, other, none)."""
+    mass = run.sensor.axes[AXES[column]].proof_mass_kg
+    streams = [(s, v[:, column] * mass) for s, v in ([run.accel] if run.accel else [])]
+    streams += [(s, v[:, column]) for s, v in ([run.force] if run.force else [])]
+    if not streams:
+        return AxisInput('none', None)
+    stamps = np.unique(np.concatenate([s for s, _ in streams]))
+    total = np.zeros(stamps.size)
+    for s, v in streams:
+        index = np.searchsorted(s, stamps, side='right') - 1
+        total += np.where(index >= 0, v[np.maximum(index, 0)], 0.0)
+    nonzero = np.flatnonzero(total != 0.0)
+    if nonzero.size == 0:
+        return AxisInput('none', None)
+    onset = int(stamps[nonzero[0]])
+    after = total[nonzero[0] :]
+    t = (stamps[nonzero[0] :] - onset) / NS_PER_S
+    scale = float(np.max(np.abs(after)))
+    if np.ptp(after) <= 1e-9 * scale:
+        return AxisInput('step', onset, level_n=float(after[0]))
+    # A ramp that starts at zero: its first command after the onset is already s * dt.
+    previous = int(stamps[nonzero[0] - 1]) if nonzero[0] > 0 else onset
+    if after.size >= 3:
+        slope, intercept = np.polyfit(t, after, 1)
+        residual = after - (slope * t + intercept)
+        if np.max(np.abs(residual)) <= 1e-6 * scale:
+            start = onset - round(intercept / slope * NS_PER_S) if slope else onset
+            return AxisInput('ramp', max(previous, start), slope_n_per_s=float(slope))
+        spectrum = np.abs(np.fft.rfft(after - after.mean())) ** 2
+        if after.size >= 16 and spectrum.max() > 0.5 * spectrum.sum():
+            rate = (after.size - 1) / t[-1] if t[-1] > 0 else 0.0
+            peak = int(np.argmax(spectrum))
+            return AxisInput('sine', onset, frequency_hz=peak * rate / after.size)
+    return AxisInput('other', onset)
+
+
+def _peak_time(t: FloatArray, x: FloatArray) -> tuple[float, float]:
+    """Time and value of the first maximum, refined by a parabola through three samples."""
+    i = int(np.argmax(x[: max(3, x.size)]))
+    if 0 < i < x.size - 1:
+        y0, y1, y2 = x[i - 1], x[i], x[i + 1]
+        denominator = y0 - 2 * y1 + y2
+        shift = 0.5 * (y0 - y2) / denominator if denominator else 0.0
+        return float(t[i] + shift * (t[1] - t[0])), float(y1 - 0.25 * (y0 - y2) * shift)
+    return float(t[i]), float(x[i])
+
+
+def spectral_peak_hz(t: FloatArray, y: FloatArray) -> float | None:
+    """The dominant frequency [Hz], sub-bin accurate (Hann window, Gaussian interpolation)."""
+    if y.size < 16:
+        return None
+    dt = float(np.median(np.diff(t)))
+    window = np.hanning(y.size)
+    spectrum = np.abs(np.fft.rfft((y - y.mean()) * window))
+    k = int(np.argmax(spectrum[1:])) + 1
+    if not 0 < k < spectrum.size - 1 or spectrum[k] == 0.0:
+        return None
+    a, b, c = np.log(spectrum[k - 1 : k + 2] + 1e-300)
+    shift = 0.5 * (a - c) / (a - 2 * b + c)
+    return float((k + shift) / (y.size * dt))
+
+
+def analyze_axis(run: Run, column: int) -> dict[str, Value]:
+    """The measurements of one axis; keys carry units, None where not measurable."""
+    axis = AXES[column]
+    model = run.sensor.axes[axis]
+    osc = model.oscillator
+    k, m, b = osc.stiffness_n_per_m, osc.mass_kg, osc.damping_n_s_per_m
+    given = classify(run, column)
+    x = run.displacement_m[:, column]
+    result: dict[str, Value] = {
+        'input': given.kind,
+        'samples': int(x.size),
+        'natural_frequency_hz': osc.natural_frequency_hz,
+        'damping_ratio': osc.damping_ratio,
+        'contacts': run.contacts.get(axis, int(np.count_nonzero(np.abs(x) >= model.stop_m))),
+    }
+    partial: list[str] = list(run.notes)
+    if given.kind in ('none', 'other', 'sine') or given.onset_ns is None:
+        result['max_abs_displacement_m'] = float(np.max(np.abs(x)))
+        if given.kind != 'none':
+            partial.append('no closed form for this input')
+        result['partial'] = '; '.join(partial) or None
+        result.update(_reading_error(run, column))
+        return result
+    after = run.stamps_ns >= given.onset_ns
+    t = (run.stamps_ns[after] - given.onset_ns) / NS_PER_S
+    xa = x[after]
+    if t.size < 8:
+        result['partial'] = 'fewer than 8 samples after the onset'
+        return result
+    kwargs = {'stiffness_n_per_m': k, 'mass_kg': m, 'damping_n_s_per_m': b}
+    rate_hz = NS_PER_S / float(np.median(np.diff(run.stamps_ns)))
+    aliased = rate_hz < 8.0 * osc.natural_frequency_hz  # under 8 samples a period
+    if aliased:
+        partial.append(
+            f'sampled at {rate_hz:.0f} Hz, under 8 samples per period of f_n: '
+            'peak, overshoot, settling and frequency are not measurable (aliased)'
+        )
+    result['sample_rate_hz'] = rate_hz
+    if given.kind == 'step':
+        assert given.level_n is not None
+        expected = closed_form.step_response_m(t, force_n=given.level_n, **kwargs)
+        if aliased:
+            tail = xa[int(0.8 * xa.size) :]
+            result['static_displacement_closed_form_m'] = given.level_n / k
+            result['steady_state_m'] = float(tail.max() + tail.min()) / 2
+        else:
+            result.update(
+                _step_measures(
+                    t,
+                    xa,
+                    given.level_n / k,
+                    partial,
+                    first_peak_window_s=1.5 / osc.natural_frequency_hz,
+                )
+            )
+        result['closed_form'] = 'step: eq. 14' if b == 0 else 'step: eq. 19'
+    else:
+        assert given.slope_n_per_s is not None
+        expected = closed_form.ramp_response_m(t, slope_n_per_s=given.slope_n_per_s, **kwargs)
+        result.update(_ramp_measures(t, xa, given.slope_n_per_s / k, partial))
+        result['closed_form'] = 'ramp: eq. 18' if b == 0 else 'ramp: eq. 19'
+        result['ramp_lag_closed_form_s'] = b / k
+        result['ramp_error_amplitude_closed_form_m'] = (
+            abs(given.slope_n_per_s) / (k * osc.natural_frequency_rad_per_s) if b == 0 else 0.0
+        )
+    error = xa - expected
+    result['max_error_vs_closed_form_m'] = float(np.max(np.abs(error)))
+    result['rms_error_vs_closed_form_m'] = float(np.sqrt(np.mean(error**2)))
+    result.update(_reading_error(run, column))
+    result['partial'] = '; '.join(partial) or None
+    return result
+
+
+def _step_measures(
+    t: FloatArray,
+    x: FloatArray,
+    static_m: float,
+    partial: list[str],
+    *,
+    first_peak_window_s: float,
+) -> dict[str, Value]:
+    sign = 1.0 if static_m >= 0 else -1.0
+    y = sign * x
+    tail = y[int(0.8 * y.size) :]
+    steady = float(tail.max() + tail.min()) / 2  # the middle of a lasting oscillation too
+    t_peak, peak = _peak_time(t[t <= first_peak_window_s], y[t <= first_peak_window_s])
+    overshoot = (peak - steady) / steady if steady else None
+    measures: dict[str, Value] = {
+        'static_displacement_closed_form_m': static_m,
+        'steady_state_m': sign * steady,
+        'peak_m': sign * peak,
+        'peak_time_s': t_peak,
+        'overshoot_ratio': overshoot,
+        'oscillation_amplitude_m': float(np.ptp(tail) / 2),
+    }
+    outside = np.flatnonzero(np.abs(y - steady) > SETTLING_BAND * abs(steady))
+    if outside.size and outside[-1] >= int(0.8 * y.size):
+        measures['settling_time_s'] = None  # still outside the band at the end: never settles
+    else:
+        measures['settling_time_s'] = float(t[outside[-1] + 1]) if outside.size else 0.0
+    if overshoot is not None and overshoot > 0.9:  # undamped-like: many periods to measure
+        frequency = spectral_peak_hz(t, y)
+        measures['measured_oscillation_frequency_hz'] = frequency
+        measures['measured_natural_frequency_hz'] = frequency
+        if frequency is None:
+            partial.append('too short to measure a frequency')
+    elif overshoot is not None and 0.0 < overshoot < 1.0 and t_peak > 0.0:
+        log = math.log(overshoot)
+        zeta = -log / math.sqrt(math.pi**2 + log**2)
+        damped_hz = 1.0 / (2.0 * t_peak)  # first peak at pi / w_d
+        measures['measured_damping_ratio'] = zeta
+        measures['measured_oscillation_frequency_hz'] = damped_hz
+        measures['measured_natural_frequency_hz'] = damped_hz / math.sqrt(1.0 - zeta**2)
+    else:
+        measures['measured_natural_frequency_hz'] = None
+        partial.append('no overshoot: no frequency to measure')
+    return measures
+
+
+def _ramp_measures(
+    t: FloatArray, x: FloatArray, gain_m_per_s: float, partial: list[str]
+) -> dict[str, Value]:
+    half = t >= t[-1] / 2
+    lag = t[half] - x[half] / gain_m_per_s  # x = gain (t - lag) in the steady state
+    residual = x[half] - gain_m_per_s * (t[half] - float(np.mean(lag)))
+    amplitude = float(np.ptp(residual) / 2)
+    frequency = None
+    if amplitude > 1e-9 * float(np.max(np.abs(x))):  # an oscillation above rounding
+        frequency = spectral_peak_hz(t[half], residual)
+        if frequency is None:
+            partial.append('too short to measure a frequency')
+    return {
+        'ramp_gain_m_per_s': gain_m_per_s,
+        'ramp_lag_s': float(np.mean(lag)),
+        'ramp_error_amplitude_m': amplitude,
+        'measured_oscillation_frequency_hz': frequency,
+    }
+
+
+def _reading_error(run: Run, column: int) -> dict[str, Value]:
+    """Imu reading minus the commanded acceleration (held), at the Imu stamps."""
+    if run.reading_stamps_ns.size == 0 or run.accel is None:
+        return {'imu_error_max_mps2': None, 'imu_error_rms_mps2': None}
+    stamps, values = run.accel
+    index = np.searchsorted(stamps, run.reading_stamps_ns, side='right') - 1
+    commanded = np.where(index >= 0, values[np.maximum(index, 0), column], 0.0)
+    error = run.reading_mps2[:, column] - commanded
+    return {
+        'imu_error_max_mps2': float(np.max(np.abs(error))),
+        'imu_error_rms_mps2': float(np.sqrt(np.mean(error**2))),
+    }
+
+
+def analyze(run: Run) -> dict[str, dict[str, Value]]:
+    """Every axis of a run."""
+    return {axis: analyze_axis(run, column) for column, axis in enumerate(AXES)}
+
+
+def verdict(run: Run, axes: dict[str, dict[str, Value]]) -> str:
+    """The finding in one sentence."""
+    for axis, found in axes.items():
+        if found['input'] != 'step':
+            continue
+        if 'aliased' in str(found.get('partial') or ''):
+            error = found.get('imu_error_max_mps2')
+            swing = f' (Imu error up to {error:.3g} m/s^2)' if isinstance(error, float) else ''
+            return (
+                f'{run.path.name}, axis {axis}: sampled below 8 per period of f_n: the '
+                f'ringing is aliased{swing}; matches the closed form to '
+                f'{found["max_error_vs_closed_form_m"]:.2g} m at its samples'
+            )
+        overshoot = found.get('overshoot_ratio')
+        frequency = found.get('measured_natural_frequency_hz')
+        if isinstance(overshoot, float) and overshoot > 0.9 and found['settling_time_s'] is None:
+            hz = f'{frequency:.0f} Hz' if isinstance(frequency, float) else 'f_n'
+            return (
+                f'{run.path.name}, axis {axis}: undamped: permanent {100 * overshoot:.0f} % '
+                f'oscillation at {hz}; the Imu reading swings between 0 and 2x the command'
+            )
+        settling = found.get('settling_time_s')
+        if isinstance(overshoot, float) and isinstance(settling, float):
+            return (
+                f'{run.path.name}, axis {axis}: damped: {100 * overshoot:.1f} % overshoot, '
+                f'settled within 2 % after {1e6 * settling:.0f} us'
+            )
+    for axis, found in axes.items():
+        if found['input'] == 'ramp':
+            amplitude = found.get('ramp_error_amplitude_m')
+            lag = found.get('ramp_lag_s')
+            if isinstance(amplitude, float) and isinstance(lag, float):
+                return (
+                    f'{run.path.name}, axis {axis}: ramp: lag {1e6 * lag:.1f} us, '
+                    f'oscillatory error amplitude {amplitude:.3g} m'
+                )
+    return f'{run.path.name}: no step or ramp input to compare with the closed forms'
+
+
+def report(paths: list[str | Path], *, params: SensorParams | None = None) -> dict[str, Any]:
+    """``{"axes": {...}, "files": [...]}``: the first bag's axes, and every bag's."""
+    files = []
+    for path in paths:
+        run = load_run(path, params=params)
+        axes = analyze(run)
+        files.append({'path': str(path), 'axes': axes, 'verdict': verdict(run, axes)})
+    return {'axes': files[0]['axes'], 'files': files}

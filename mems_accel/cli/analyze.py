@@ -1,0 +1,128 @@
+"""``analyze BAG [BAG ...]``: compares runs with the closed forms; report, JSON and figures."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ..analysis import analyze, load_run, verdict
+from ..constants import AXES
+from .common import ArgumentParser, add_parameter_options, run, sensor_params
+
+PROG = 'analyze'
+_ROWS = (
+    ('input', 'input', ''),
+    ('closed_form', 'closed form', ''),
+    ('natural_frequency_hz', 'f_n = sqrt(k/m)/2pi', 'Hz'),
+    ('measured_natural_frequency_hz', 'f_n measured', 'Hz'),
+    ('damping_ratio', 'zeta', ''),
+    ('steady_state_m', 'steady state', 'm'),
+    ('peak_m', 'peak', 'm'),
+    ('overshoot_ratio', 'overshoot (peak - static)/static', ''),
+    ('oscillation_amplitude_m', 'lasting oscillation amplitude', 'm'),
+    ('settling_time_s', 'settling time (2 %)', 's'),
+    ('ramp_lag_s', 'ramp lag', 's'),
+    ('ramp_lag_closed_form_s', 'ramp lag b/k', 's'),
+    ('ramp_error_amplitude_m', 'ramp error amplitude', 'm'),
+    ('ramp_error_amplitude_closed_form_m', 'ramp error s/(k w_n)', 'm'),
+    ('max_error_vs_closed_form_m', 'max error vs closed form', 'm'),
+    ('rms_error_vs_closed_form_m', 'rms error vs closed form', 'm'),
+    ('imu_error_max_mps2', 'Imu reading - command, max', 'm/s^2'),
+    ('contacts', 'contacts', ''),
+    ('partial', 'partial', ''),
+)
+FORMULAS = """Formulas (paper eqs. 14, 18, 19; t from the input's onset, x(0) = x'(0) = 0):
+
+- step, undamped (eq. 14): x = (F/k)(1 - cos w_n t); overshoot 100 %, never settles
+- ramp, undamped (eq. 18): x = (s/k)(t - sin(w_n t)/w_n); error amplitude s/(k w_n)
+- damped (eq. 19, 1/(m s^2 + b s + k)): step overshoot exp(-pi zeta/sqrt(1 - zeta^2));
+  ramp steady state (s/k)(t - b/k), a lag of b/k
+- f_n measured: spectral peak (Hann, interpolated) when undamped; from the first peak time
+  pi/w_d and the overshoot's zeta when damped
+"""
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value:.5g}'
+    return str(value)
+
+
+def _markdown(files: list[dict[str, Any]], figures: list[Path]) -> str:
+    lines = ['# mems_accel analysis', '']
+    for entry in files:
+        lines += [f'## {entry["path"]}', '', f'**{entry["verdict"]}**', '']
+        axes = [a for a in AXES if entry['axes'][a]['input'] != 'none'] or ['x']
+        lines.append('| quantity | ' + ' | '.join(axes) + ' | unit |')
+        lines.append('| --- |' + ' ---: |' * len(axes) + ' --- |')
+        for key, label, unit in _ROWS:
+            cells = [_cell(entry['axes'][a].get(key)) for a in axes]
+            if any(cell != '-' for cell in cells):
+                lines.append(f'| {label} | ' + ' | '.join(cells) + f' | {unit} |')
+        lines.append('')
+    lines += [FORMULAS, '## Figures', '']
+    lines += [f'- ![{figure.stem}]({figure.name}) `{figure.name}`' for figure in figures]
+    return '\n'.join(lines) + '\n'
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = ArgumentParser(
+        prog=PROG,
+        description='Compare output bags (replay, record, or ros2 bag record of '
+        'the node) with the closed forms; several bags make a comparison.',
+    )
+    parser.add_argument('bags', nargs='+', metavar='BAG')
+    parser.add_argument('--out', metavar='DIR', help='write report.md, report.json, figures')
+    parser.add_argument('--json', action='store_true', help='print the JSON report')
+    add_parameter_options(parser)
+    args = parser.parse_args(argv)
+    params = sensor_params(args) if (args.params_file or args.assignments) else None
+    runs = [load_run(path, params=params) for path in args.bags]
+    files: list[dict[str, Any]] = []
+    for item in runs:
+        axes = analyze(item)
+        files.append({'path': str(item.path), 'axes': axes, 'verdict': verdict(item, axes)})
+    document = {'axes': files[0]['axes'], 'files': files}
+    if args.out:
+        from .. import figures as plots  # matplotlib only when figures are wanted
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        made: list[Path] = []
+        for item, entry in zip(runs, files, strict=True):
+            for column, axis in enumerate(AXES):
+                if entry['axes'][axis]['input'] == 'none':
+                    continue
+                figure = plots.response_figure(item, column, out)
+                if figure is not None:
+                    made.append(figure)
+                if (
+                    entry['axes'][axis]['input'] == 'step'
+                    and item.sensor.axes[axis].damping_n_s_per_m == 0
+                ):
+                    made.append(plots.spectrum_figure(item, column, out))
+                    made.append(plots.aliasing_figure(item, column, out))
+        (out / 'report.json').write_text(json.dumps(document, indent=2) + '\n')
+        (out / 'report.md').write_text(_markdown(files, made))
+        print(f'{out / "report.md"}: {len(files)} runs, {len(made)} figures')
+    if args.json:
+        json.dump(document, sys.stdout, indent=2)
+        sys.stdout.write('\n')
+    elif not args.out:
+        for entry in files:
+            print(entry['verdict'])
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``analyze``."""
+    return run(_main, argv, PROG)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

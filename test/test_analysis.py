@@ -1,0 +1,147 @@
+"""analyze: numbers on replayed bags against the closed-form values, figures, refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mems_accel import Sensor
+
+BIN = Path(sys.executable).parent
+OSC = Sensor().axes['x'].oscillator
+DAMPED = Sensor.from_values({'damping_n_s_per_m': 1e-6}).axes['x'].oscillator
+
+
+def ok(tool: str, *args: object) -> str:
+    done = subprocess.run(
+        [str(BIN / tool), *map(str, args)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp('analysis')
+    ok('scenario', 'step', '--out', root / 'step', '--duration', '0.1')
+    ok('scenario', 'ramp', '--out', root / 'ramp', '--duration', '0.05')
+    made = {}
+    for name, source, extra in (
+        ('step_vacuum', 'step', []),
+        ('step_air', 'step', ['--set', 'damping_n_s_per_m=1e-6']),
+        ('ramp_vacuum', 'ramp', ['--set', 'input_hold=foh']),
+        ('ramp_air', 'ramp', ['--set', 'input_hold=foh', '--set', 'damping_n_s_per_m=1e-6']),
+    ):
+        ok('replay', root / source, '--out', root / name, '--rate', '200000', *extra)
+        made[name] = root / name
+    made['commands'] = root / 'step'
+    return made
+
+
+def _axes(*paths: Path) -> list[dict[str, dict[str, object]]]:
+    document = json.loads(ok('analyze', *paths, '--json'))
+    return [entry['axes'] for entry in document['files']]
+
+
+def test_undamped_and_damped_steps(bags: dict[str, Path]) -> None:
+    vacuum, air = (axes['x'] for axes in _axes(bags['step_vacuum'], bags['step_air']))
+    # 200 kHz for 0.1 s: the natural frequency to 0.1 % (measured 0.003 %).
+    assert vacuum['measured_natural_frequency_hz'] == pytest.approx(
+        OSC.natural_frequency_hz, rel=1e-3
+    )
+    assert vacuum['overshoot_ratio'] == pytest.approx(1.0, abs=1e-3)
+    assert vacuum['settling_time_s'] is None  # never settles
+    assert vacuum['max_error_vs_closed_form_m'] < 1e-9 * vacuum['steady_state_m']
+    assert air['overshoot_ratio'] == pytest.approx(0.110, abs=1e-3)
+    assert (
+        50e-6
+        < air['settling_time_s']
+        < 4 / (DAMPED.damping_ratio * DAMPED.natural_frequency_rad_per_s)
+    )
+    assert air['measured_damping_ratio'] == pytest.approx(0.575, abs=2e-3)
+    assert air['imu_error_rms_mps2'] < vacuum['imu_error_rms_mps2'] / 10
+
+
+def test_ramps(bags: dict[str, Path]) -> None:
+    vacuum, air = (axes['x'] for axes in _axes(bags['ramp_vacuum'], bags['ramp_air']))
+    slope_force = 2e4 * OSC.mass_kg
+    amplitude = slope_force / (OSC.stiffness_n_per_m * OSC.natural_frequency_rad_per_s)
+    assert vacuum['ramp_error_amplitude_m'] == pytest.approx(amplitude, rel=1e-3)
+    assert abs(vacuum['ramp_lag_s']) < 1e-3 / OSC.natural_frequency_hz
+    assert air['ramp_lag_s'] == pytest.approx(1e-6 / OSC.stiffness_n_per_m, rel=1e-3)  # b/k
+    assert air['ramp_error_amplitude_m'] < 1e-6 * amplitude
+    assert air['measured_oscillation_frequency_hz'] is None  # nothing left to measure
+
+
+def test_report_and_figures(bags: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / 'report'
+    ok(
+        'analyze',
+        bags['step_vacuum'],
+        bags['step_air'],
+        bags['ramp_vacuum'],
+        bags['ramp_air'],
+        '--out',
+        out,
+    )
+    report = (out / 'report.md').read_text()
+    figures = sorted(out.glob('*.png'))
+    names = {f.name.split('_x_')[1] for f in figures}
+    assert names == {
+        'fig6.png',
+        'fig7.png',
+        'fig8.png',
+        'fig9.png',
+        'spectrum.png',
+        'aliasing.png',
+    }
+    for figure in figures:
+        assert figure.stat().st_size > 10_000 and figure.name in report
+    assert 'undamped: permanent 100 % oscillation at 6658 Hz' in report
+    assert json.loads((out / 'report.json').read_text())['files'][1]['axes']['x']['input'] == (
+        'step'
+    )
+
+
+def test_mismatched_parameters_are_marked(bags: dict[str, Path], tmp_path: Path) -> None:
+    params = tmp_path / 'p.yaml'
+    params.write_text('mems_accel:\n  ros__parameters:\n    damping_n_s_per_m: 1.0e-6\n')
+    document = json.loads(ok('analyze', bags['step_vacuum'], '--json', '--params-file', params))
+    x = document['axes']['x']
+    assert 'parameters differ' in x['partial'] and 'damping_n_s_per_m' in x['partial']
+    assert x['max_error_vs_closed_form_m'] > 0.1 * x['steady_state_m']  # visibly not a match
+
+
+@pytest.mark.parametrize(
+    ('which', 'reason'),
+    [
+        ('commands', 'no displacement topic: not an output bag'),
+        ('missing', 'no such bag'),
+    ],
+)
+def test_bad_input(bags: dict[str, Path], tmp_path: Path, which: str, reason: str) -> None:
+    path = bags.get(which, tmp_path / 'missing')
+    done = subprocess.run(
+        [str(BIN / 'analyze'), str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 2 and reason in done.stderr and done.stderr.count('\n') == 1
+
+
+def test_too_short_to_measure(tmp_path: Path) -> None:
+    ok('scenario', 'step', '--out', tmp_path / 's', '--duration', '0.02', '--onset-s', '0.019')
+    ok('replay', tmp_path / 's', '--out', tmp_path / 'o', '--rate', '1000')
+    done = subprocess.run(
+        [str(BIN / 'analyze'), str(tmp_path / 'o'), '--json'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    x = json.loads(done.stdout)['axes']['x']
+    assert x['partial'] and x.get('measured_natural_frequency_hz') is None
+    assert not math.isnan(float(x['natural_frequency_hz']))
