@@ -28,10 +28,8 @@ from mems_accel import Sensor
 from mems_accel.bags import BagWriter
 from mems_accel.constants import AXES
 from mems_accel.params import NodeSettings, SensorParams
-from mems_accel.replay import CHUNK, grid, read_commands, replay
+from mems_accel.replay import CHUNK, grid, prepare, read_commands, replay
 from mems_accel.ros.messages import OUTPUT_TYPES, output_payloads, split_payloads
-from mems_accel.sensor import Commands
-from mems_accel.simulate import PreparedAxis
 
 BIN = Path(sys.executable).parent
 RATE = 1e6
@@ -66,20 +64,10 @@ def main() -> int:
         log = read_commands(bag)
         sensor = Sensor()
         stamps = grid(log.start_ns, log.end_ns, RATE)
-        segments = sensor.input_segments(accel_mps2=Commands(*log.streams['accel_cmd']))
         rows = []
 
         start = time.perf_counter()
-        prepared = {
-            a: PreparedAxis(
-                sensor.axes[a].oscillator,
-                sensor.axes[a].stop_m,
-                segments[a],
-                start_ns=log.start_ns,
-                end_ns=log.end_ns,
-            )
-            for a in AXES
-        }
+        prepared = prepare(sensor, log)
         x = np.zeros((stamps.size, 3))
         for first in range(0, stamps.size, CHUNK):
             chunk = stamps[first : first + CHUNK]

@@ -125,6 +125,26 @@ def grid(start_ns: int, end_ns: int, rate_hz: float) -> IntArray:
     return np.arange(first, end_ns + 1, period, dtype=np.int64)
 
 
+def prepare(sensor: Sensor, log: CommandLog) -> dict[str, PreparedAxis]:
+    """Every axis of ``sensor`` under the commands of ``log``, from rest at its start."""
+    accel = log.streams.get('accel_cmd')
+    force = log.streams.get('force_cmd')
+    segments = sensor.input_segments(
+        accel_mps2=None if accel is None else Commands(*accel),
+        force_n=None if force is None else Commands(*force),
+    )
+    return {
+        axis: PreparedAxis(
+            sensor.axes[axis].oscillator,
+            sensor.axes[axis].stop_m,
+            segments[axis],
+            start_ns=log.start_ns,
+            end_ns=log.end_ns,
+        )
+        for axis in AXES
+    }
+
+
 def replay(
     in_path: str | Path,
     out_path: str | Path,
@@ -140,23 +160,8 @@ def replay(
     log = read_commands(in_path)
     rate = rate_hz or settings.output_rate_hz
     sensor = Sensor(params)
-    accel = log.streams.get('accel_cmd')
-    force_cmd = log.streams.get('force_cmd')
-    segments = sensor.input_segments(
-        accel_mps2=None if accel is None else Commands(*accel),
-        force_n=None if force_cmd is None else Commands(*force_cmd),
-    )
+    prepared = prepare(sensor, log)
     stamps = grid(log.start_ns, log.end_ns, rate)
-    prepared = {
-        axis: PreparedAxis(
-            sensor.axes[axis].oscillator,
-            sensor.axes[axis].stop_m,
-            segments[axis],
-            start_ns=log.start_ns,
-            end_ns=log.end_ns,
-        )
-        for axis in AXES
-    }
     custom = {
         CUSTOM_PARAMETERS: {**params.to_values(), 'frame_id': settings.frame_id},
         CUSTOM_REPLAY: {
