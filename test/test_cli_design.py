@@ -90,7 +90,10 @@ def test_core_imports_without_rclpy() -> None:
     code = (
         'import sys\n'
         'import mems_accel, mems_accel.sensor, mems_accel.design, mems_accel.closed_form\n'
-        'import mems_accel.cli.design\n'
+        'import mems_accel.live, mems_accel.trajectory, mems_accel.scenarios, mems_accel.bags\n'
+        'import mems_accel.replay, mems_accel.analysis, mems_accel.ros.messages\n'
+        'import mems_accel.cli.design, mems_accel.cli.scenario, mems_accel.cli.replay\n'
+        'import mems_accel.cli.analyze\n'
         'assert "rclpy" not in sys.modules, sorted(m for m in sys.modules if "rcl" in m)\n'
     )
     done = subprocess.run([PYTHON, '-c', code], capture_output=True, text=True, timeout=60)
