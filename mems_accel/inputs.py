@@ -52,6 +52,14 @@ class InputSegments:
         slope = np.where(active, self.slope_n_per_s[safe], 0.0)
         return force, slope
 
+    def appended(self, start_ns: int, force_n: float, slope_n_per_s: float = 0.0) -> InputSegments:
+        """This input with one more segment from ``start_ns`` (after every breakpoint)."""
+        return InputSegments(
+            np.append(self.start_ns, np.int64(start_ns)),
+            np.append(self.force_n, force_n),
+            np.append(self.slope_n_per_s, slope_n_per_s),
+        )
+
     def scaled(self, factor: float) -> InputSegments:
         """The same input times ``factor`` (acceleration [m/s^2] times mass [kg])."""
         return InputSegments(self.start_ns, self.force_n * factor, self.slope_n_per_s * factor)

@@ -142,6 +142,8 @@ class LiveSensor:
         if self.hold == 'zoh' and stream and stream[-1][0] <= stamp_ns and stream[-1][1] == triple:
             # The held value again, from a later stamp: the input does not change.
             return self._count(outcome)
+        if self._append(kind, stamp_ns, triple, now):
+            return self._count(outcome)
         saved = (
             self._anchor_ns,
             dict(self._anchor_states),
@@ -165,6 +167,42 @@ class LiveSensor:
             ) = saved
             return self._reject(f'{kind} command {triple} would drive the state non-finite')
         return self._count(outcome)
+
+    def _append(
+        self,
+        kind: CommandKind,
+        stamp_ns: int,
+        triple: tuple[float, ...],
+        now: int,
+    ) -> bool:
+        """The fast path: a held (ZOH) command after every other one and every sample.
+
+        Then the input only gains a breakpoint at its end, and the walkers (which have not
+        reached it) take it without a rebuild. Returns False when the general path is needed.
+        """
+        latest = max((s[-1][0] for s in self._commands.values() if s), default=self._anchor_ns)
+        if self.hold != 'zoh' or stamp_ns < self._last_ns or stamp_ns <= latest:
+            return False
+        stream = self._commands[kind]
+        held = stream[-1][1] if stream else (0.0, 0.0, 0.0)
+        forces = {}
+        for column, axis in enumerate(AXES):
+            model = self.axes[axis]
+            scale = model.proof_mass_kg if kind == 'accel' else 1.0
+            segments = self._segments[axis]
+            before = float(segments.force_n[-1]) if segments.start_ns.size else 0.0
+            force = before + (triple[column] - held[column]) * scale
+            ratios = (force, force / model.proof_mass_kg, force / model.stiffness_n_per_m)
+            if not all(math.isfinite(value) for value in ratios):
+                return False  # the general path rejects it with its reason
+            forces[axis] = force
+        for axis, force in forces.items():
+            self._segments[axis] = self._segments[axis].appended(stamp_ns, force)
+            self._trajectories[axis].append(stamp_ns, force)
+            self._trailing[axis].append(stamp_ns, force)
+        stream.append((stamp_ns, (triple[0], triple[1], triple[2])))
+        self._advance_anchor(min(stamp_ns, now - self.max_command_latency_ns))
+        return True
 
     def _count(self, outcome: Outcome) -> Outcome:
         self.counters.applied += 1

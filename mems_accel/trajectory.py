@@ -322,6 +322,10 @@ class AxisTrajectory:
 
     # -- public -----------------------------------------------------------------------------
 
+    def append(self, start_ns: int, force_n: float, slope_n_per_s: float = 0.0) -> None:
+        """Add a segment from ``start_ns``: after every breakpoint and every state asked."""
+        self._segments = self._segments.appended(start_ns, force_n, slope_n_per_s)
+
     def state_at(self, t_ns: int) -> AxisState:
         """The state at ``t_ns``; calls must not go back in time."""
         starts = self._segments.start_ns

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mems_accel import Sensor
+from mems_accel import Commands, Sensor
 from mems_accel.closed_form import ramp_response_m, step_response_m
 from mems_accel.live import LiveSensor
 
@@ -133,3 +133,34 @@ def test_a_command_stamped_ahead_of_the_samples_leaves_earlier_samples_alone() -
     xs = np.array([live.sample(int(t)).displacement_m[0] for t in stamps])
     np.testing.assert_allclose(xs, _step(stamps, t_cmd, 100.0), rtol=0, atol=1e-12 * M * 100 / K)
     assert np.all(xs[stamps <= t_cmd] == 0.0)
+
+
+def test_streamed_commands_match_the_offline_simulation() -> None:
+    # In-order ZOH commands take the append fast path; late ones the rebuild. Both must give
+    # what the offline simulation of the same commands gives, stops included.
+    rng = np.random.default_rng(5)
+    stamps = T0 + np.arange(300, dtype=np.int64) * MS
+    values = np.zeros((300, 3))
+    values[:, 0] = rng.choice([0.0, 1000.0, 2000.0], 300)
+    values[:, 2] = rng.normal(0.0, 20.0, 300)
+    live = LiveSensor(SENSOR.axes, start_ns=T0)
+    xs = []
+    for k, t in enumerate(stamps.tolist()):
+        stamp = t - 2 * MS if k % 7 == 3 else t  # now and then a late one (re-propagated)
+        live.command('accel', stamp, values[k], now_ns=t)
+        xs.append(live.sample(t + 500_000).displacement_m)
+    late = np.arange(300) % 7 == 3
+    command_stamps = np.where(late, stamps - 2 * MS, stamps)
+    order = np.argsort(command_stamps, kind='stable')
+    offline = SENSOR.simulate(
+        stamps + 500_000, start_ns=T0, accel_mps2=Commands(command_stamps[order], values[order])
+    )
+    assert offline.contacts['x'], 'the case must reach the stops'
+    # A sample published before a late command arrived cannot contain it: compare the others.
+    final = ~(
+        np.isin(np.arange(300) + 1, np.flatnonzero(late))
+        | np.isin(np.arange(300) + 2, np.flatnonzero(late))
+    )
+    np.testing.assert_allclose(
+        np.array(xs)[final], offline.displacement_m[final], rtol=0, atol=1e-12 * X.rest_gap_m
+    )
