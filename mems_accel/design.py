@@ -43,10 +43,11 @@ def axis_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
         'step_peak_time_s': closed_form.step_peak_time_s(wn, zeta),
         'settling_time_2pct_s': closed_form.settling_time_2pct_s(wn, zeta),
         'ramp_lag_s': model.damping_n_s_per_m / model.stiffness_n_per_m,
-        'force_for_gap_n': model.stiffness_n_per_m * model.rest_gap_m,
-        'static_contact_acceleration_mps2': model.rest_gap_m / model.sensitivity_m_per_mps2,
+        'stop_displacement_m': model.stop_m,
+        'force_to_stop_n': model.stiffness_n_per_m * model.stop_m,
+        'static_contact_acceleration_mps2': model.stop_m / model.sensitivity_m_per_mps2,
         'step_contact_acceleration_mps2': (
-            model.rest_gap_m
+            model.stop_m
             / model.sensitivity_m_per_mps2
             / (1.0 + closed_form.step_overshoot_ratio(zeta))
         ),

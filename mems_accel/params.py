@@ -11,6 +11,7 @@ and ``replay`` read the same YAML, and bags carry the same flat mapping in their
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -371,8 +372,6 @@ def check_values(values: Mapping[str, object]) -> dict[str, Value]:
 
 
 def _did_you_mean(name: str) -> str:
-    import difflib
-
     close = difflib.get_close_matches(name, PARAMETERS, n=1)
     return f' (did you mean {close[0]}?)' if close else ''
 

@@ -8,7 +8,7 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from ..errors import MemsAccelError
-from ..params import SensorParams, load_parameter_file, parse_assignments
+from ..params import SensorParams, Value, load_parameter_file, parse_assignments
 
 #: Exit code for bad arguments, bad parameters, missing or corrupt files.
 EXIT_USAGE = 2
@@ -40,11 +40,16 @@ def add_parameter_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def sensor_params(args: argparse.Namespace) -> SensorParams:
-    """The parameters named by ``--params-file`` and ``--set``."""
+def parameter_values(args: argparse.Namespace) -> dict[str, Value]:
+    """The flat values named by ``--params-file`` and ``--set`` (checked)."""
     values = load_parameter_file(args.params_file) if args.params_file else {}
     values.update(parse_assignments(args.assignments))
-    return SensorParams.from_values(values)
+    return values
+
+
+def sensor_params(args: argparse.Namespace) -> SensorParams:
+    """The sensor parameters named by ``--params-file`` and ``--set``."""
+    return SensorParams.from_values(parameter_values(args))
 
 
 def run(body: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:

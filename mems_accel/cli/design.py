@@ -27,6 +27,7 @@ _ROWS = (
     ('settling_time_2pct_s', 'settling (2 %, 4/(zeta w_n))', 's'),
     ('ramp_lag_s', 'ramp lag b/k', 's'),
     ('rest_gap_m', 'rest gap d0', 'm'),
+    ('stop_displacement_m', 'travel to the stop d0 - contact gap', 'm'),
     ('step_contact_acceleration_mps2', 'step that reaches the electrode', 'm/s^2'),
     ('rest_capacitance_f', 'rest capacitance C0', 'F'),
     ('capacitance_sensitivity_f_per_m', 'dC/dx at rest', 'F/m'),

@@ -5,9 +5,9 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from ..params import NodeSettings, load_parameter_file, parse_assignments
+from ..params import NodeSettings, SensorParams
 from ..replay import replay, terminal_progress
-from .common import ArgumentParser, add_parameter_options, run, sensor_params
+from .common import ArgumentParser, add_parameter_options, parameter_values, run
 
 PROG = 'replay'
 
@@ -34,9 +34,8 @@ def _main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     if args.rate is not None and not 0.0 < args.rate <= 1e9:
         parser.error(f'--rate {args.rate:g}: must be in (0, 1e9] Hz')
-    params = sensor_params(args)
-    values = load_parameter_file(args.params_file) if args.params_file else {}
-    values.update(parse_assignments(args.assignments))
+    values = parameter_values(args)
+    params = SensorParams.from_values(values)
     settings = NodeSettings.from_values(values)
     summary = replay(
         args.in_bag,
