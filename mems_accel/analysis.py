@@ -18,7 +18,7 @@ from typing import Any, Final, Literal
 import numpy as np
 
 from . import closed_form
-from .bags import CUSTOM_PARAMETERS, BagError, BagReader
+from .bags import CUSTOM_PARAMETERS, CUSTOM_REPLAY, BagError, BagReader
 from .constants import AXES
 from .dynamics import NS_PER_S, FloatArray
 from .inputs import IntArray
@@ -61,7 +61,7 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
         if 'displacement' not in reader.topics:
             raise BagError(f'{path}: no displacement topic: not an output bag')
         stored = reader.custom(CUSTOM_PARAMETERS)
-        replay_info = reader.custom('mems_accel.replay') or {}
+        replay_info = reader.custom(CUSTOM_REPLAY) or {}
         stamps, rows = _vectors(reader, 'displacement')
         reading_stamps, reading = (
             _vectors(reader, 'imu/data_raw')

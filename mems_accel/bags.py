@@ -120,10 +120,6 @@ class BagWriter:
             offered_qos_profiles=[RELIABLE],
         )
 
-    def set_custom(self, key: str, value: object) -> None:
-        """Set one custom-data entry (JSON) before the bag closes."""
-        self._writer.set_custom_data(key, json.dumps(value, sort_keys=True))
-
     def write(self, topic: str, stamp_ns: int, data: bytes | memoryview) -> None:
         """Write serialized ``data`` on ``topic`` at bag time ``stamp_ns``."""
         self._writer.write(self._connections[topic], stamp_ns, data)

@@ -162,18 +162,6 @@ def read_command(topic: str, message: Any) -> Command:
     return Command(COMMAND_KINDS[topic], stamp_to_ns(header.stamp), str(header.frame_id), values)
 
 
-def read_vector(message: Any) -> tuple[int, tuple[float, float, float]]:
-    """Stamp [int ns] and (x, y, z) of a ``Vector3Stamped``."""
-    vector = message.vector
-    return stamp_to_ns(message.header.stamp), (vector.x, vector.y, vector.z)
-
-
-def read_imu(message: Any) -> tuple[int, tuple[float, float, float]]:
-    """Stamp [int ns] and linear acceleration (x, y, z) of an ``Imu``."""
-    acc = message.linear_acceleration
-    return stamp_to_ns(message.header.stamp), (acc.x, acc.y, acc.z)
-
-
 def diagnostic_array(
     factory: MessageFactory,
     stamp_ns: int,
