@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from . import closed_form
 from .constants import AXES, STANDARD_GRAVITY_MPS2
-from .model import AxisModel, spring_stiffness_n_per_m
+from .model import AxisModel, build_axes, spring_stiffness_n_per_m
 from .params import SensorParams
 from .sensor import Sensor
 
@@ -88,3 +90,55 @@ def modelling_notes(params: SensorParams) -> list[str]:
             else 'area from electrode_area_m2'
         ),
     ]
+
+
+def monte_carlo(
+    params: SensorParams,
+    *,
+    samples: int,
+    seed: int,
+    width_sigma_m: float,
+    thickness_sigma_m: float,
+    gap_sigma_m: float,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """Fabrication spread: k, f_n, sensitivity and dC/dx over Gaussian geometry errors.
+
+    Beam width, layer thickness and rest gap are drawn (seeded) around their nominal values
+    with the given standard deviations [m], and every sample goes through the same model as
+    the nominal design (so a sample outside the valid ranges is an error, not a clipped
+    value). Returns, per axis and figure, ``mean``, ``std``, ``p05`` and ``p95``.
+    """
+    rng = np.random.default_rng(seed)
+    draws = {
+        'beam_width_m': rng.normal(params.beam_width_m, width_sigma_m, samples),
+        'layer_thickness_m': rng.normal(params.layer_thickness_m, thickness_sigma_m, samples),
+        'rest_gap_m': rng.normal(params.rest_gap_m, gap_sigma_m, samples),
+    }
+    keys = (
+        'stiffness_n_per_m',
+        'natural_frequency_hz',
+        'sensitivity_m_per_mps2',
+        'capacitance_sensitivity_f_per_m',
+    )
+    values: dict[str, dict[str, list[float]]] = {a: {k: [] for k in keys} for a in AXES}
+    for i in range(samples):
+        sample = params.with_values({name: float(draw[i]) for name, draw in draws.items()})
+        for axis, model in build_axes(sample).items():
+            row = values[axis]
+            row['stiffness_n_per_m'].append(model.stiffness_n_per_m)
+            row['natural_frequency_hz'].append(model.oscillator.natural_frequency_hz)
+            row['sensitivity_m_per_mps2'].append(model.sensitivity_m_per_mps2)
+            row['capacitance_sensitivity_f_per_m'].append(model.capacitance_sensitivity_f_per_m)
+    return {
+        axis: {key: _spread(np.array(series)) for key, series in rows.items()}
+        for axis, rows in values.items()
+    }
+
+
+def _spread(series: np.ndarray) -> dict[str, float]:
+    return {
+        'mean': float(series.mean()),
+        'std': float(series.std(ddof=1)),
+        'p05': float(np.percentile(series, 5)),
+        'p95': float(np.percentile(series, 95)),
+    }

@@ -98,3 +98,43 @@ def test_core_imports_without_rclpy() -> None:
     )
     done = subprocess.run([PYTHON, '-c', code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+def _spread(*args: str) -> dict[str, dict[str, dict[str, float]]]:
+    done = _design('--json', '--monte-carlo', '2000', *args)
+    assert done.returncode == 0, done.stderr
+    return {axis: found['monte_carlo'] for axis, found in json.loads(done.stdout).items()}
+
+
+def test_fabrication_spread_follows_the_scaling_laws() -> None:
+    # Thickness alone: in-plane f_n = sqrt(3 E t w^3 / (12 n L^3) / (rho a^2 t)) has no t in it;
+    # out of plane k goes as t^3 and m as t, so f_n(z) goes as t.
+    thick = _spread('--width-sigma-m', '0', '--gap-sigma-m', '0', '--thickness-sigma-m', '2e-8')
+    f_x = thick['x']['natural_frequency_hz']
+    assert f_x['std'] < 1e-9 * f_x['mean']
+    f_z = thick['z']['natural_frequency_hz']
+    assert f_z['std'] / f_z['mean'] == pytest.approx(2e-8 / 0.77e-6, rel=0.1)
+    # Width alone: in-plane f_n goes as w^1.5, so its spread is 1.5 sigma_w / w.
+    wide = _spread('--width-sigma-m', '1e-7', '--gap-sigma-m', '0', '--thickness-sigma-m', '0')
+    f_x = wide['x']['natural_frequency_hz']
+    assert f_x['std'] / f_x['mean'] == pytest.approx(1.5 * 1e-7 / 3e-6, rel=0.1)
+    assert f_x['p05'] < f_x['mean'] < f_x['p95']
+    assert wide == _spread(
+        '--width-sigma-m', '1e-7', '--gap-sigma-m', '0', '--thickness-sigma-m', '0'
+    )  # seeded: reproducible
+    assert wide != _spread(
+        '--width-sigma-m', '1e-7', '--gap-sigma-m', '0', '--thickness-sigma-m', '0', '--seed', '1'
+    )
+
+
+@pytest.mark.parametrize(
+    ('args', 'reason'),
+    [
+        (['--monte-carlo', '1'], '--monte-carlo takes 0 (off) or 2 to 1000000 samples'),
+        (['--monte-carlo', '5', '--gap-sigma-m', '-1'], 'must be finite and not negative'),
+        (['--monte-carlo', '50', '--width-sigma-m', '5e-6'], 'beam_width_m: '),
+    ],
+)
+def test_fabrication_spread_refuses_nonsense(args: list[str], reason: str) -> None:
+    done = _design(*args)
+    assert done.returncode == 2 and reason in done.stderr and done.stderr.count('\n') == 1

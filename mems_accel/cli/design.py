@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Sequence
+from typing import Any
 
-from ..design import Figure, design_figures, modelling_notes
+from ..design import Figure, design_figures, modelling_notes, monte_carlo
 from ..sensor import Sensor
 from .common import ArgumentParser, add_parameter_options, run, sensor_params
 
@@ -64,14 +66,76 @@ def _main(argv: Sequence[str] | None) -> int:
     )
     add_parameter_options(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+    spread = parser.add_argument_group('fabrication spread (Monte Carlo)')
+    spread.add_argument(
+        '--monte-carlo',
+        type=int,
+        default=0,
+        metavar='N',
+        help='draw N devices with Gaussian geometry errors (0: off)',
+    )
+    spread.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
+    spread.add_argument(
+        '--width-sigma-m',
+        type=float,
+        default=0.1e-6,
+        metavar='M',
+        help='standard deviation of the beam width [m] (default 1e-7)',
+    )
+    spread.add_argument(
+        '--thickness-sigma-m',
+        type=float,
+        default=0.02e-6,
+        metavar='M',
+        help='standard deviation of the layer thickness [m] (default 2e-8)',
+    )
+    spread.add_argument(
+        '--gap-sigma-m',
+        type=float,
+        default=0.1e-6,
+        metavar='M',
+        help='standard deviation of the rest gap [m] (default 1e-7)',
+    )
     args = parser.parse_args(argv)
+    if args.monte_carlo < 0 or args.monte_carlo == 1 or args.monte_carlo > 1_000_000:
+        parser.error('--monte-carlo takes 0 (off) or 2 to 1000000 samples')
+    sigmas = (args.width_sigma_m, args.thickness_sigma_m, args.gap_sigma_m)
+    if not all(math.isfinite(sigma) and sigma >= 0.0 for sigma in sigmas):
+        parser.error('the --*-sigma-m options must be finite and not negative')
     sensor = Sensor(sensor_params(args))
-    figures = design_figures(sensor)
+    figures: dict[str, dict[str, Any]] = dict(design_figures(sensor))
+    if args.monte_carlo:
+        found = monte_carlo(
+            sensor.params,
+            samples=args.monte_carlo,
+            seed=args.seed,
+            width_sigma_m=args.width_sigma_m,
+            thickness_sigma_m=args.thickness_sigma_m,
+            gap_sigma_m=args.gap_sigma_m,
+        )
+        for axis, rows in found.items():
+            figures[axis] = {
+                **figures[axis],
+                'monte_carlo': {'samples': args.monte_carlo, 'seed': args.seed, **rows},
+            }
     if args.json:
         json.dump(figures, sys.stdout, indent=2)
         sys.stdout.write('\n')
     else:
         print(format_table(figures, modelling_notes(sensor.params)))
+        if args.monte_carlo:
+            print(
+                f'\nfabrication spread over {args.monte_carlo} devices (seed {args.seed}): '
+                'mean +- std [p05, p95]'
+            )
+            for axis in figures:
+                rows = figures[axis]['monte_carlo']
+                for key in ('stiffness_n_per_m', 'natural_frequency_hz', 'sensitivity_m_per_mps2'):
+                    row = rows[key]
+                    print(
+                        f'  {axis} {key:24} {row["mean"]:.5g} +- {row["std"]:.3g} '
+                        f'[{row["p05"]:.5g}, {row["p95"]:.5g}]'
+                    )
     return 0
 
 
