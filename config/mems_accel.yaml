@@ -21,6 +21,8 @@ mems_accel:
     # Sense capacitor (the paper gives none: project defaults, see README)
     rest_gap_m: 2.0e-06
     contact_gap_m: 1.0e-08            # left on a stop: the stops are at x = +-(d0 - this)
+    contact_restitution: 0.0          # rebound / impact speed (0: stays on the stop)
+    contact_sticking_speed_m_per_s: 1.0e-03  # slower rebounds stick
     electrode_area_m2: 0.0            # 0: the proof-mass face a^2
     temperature_k: 300.0
     input_hold: zoh                   # zoh (steps exact) | foh (ramps exact)

@@ -322,7 +322,7 @@ class LiveSensor:
             {
                 axis: AxisTrajectory(
                     self.axes[axis].oscillator,
-                    self.axes[axis].stop_m,
+                    self.axes[axis].stops,
                     segments[axis],
                     self._anchor_ns,
                     self._anchor_states[axis],

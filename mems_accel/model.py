@@ -17,6 +17,7 @@ from .constants import AXES, BOLTZMANN_J_PER_K, EPSILON_0_F_PER_M
 from .dynamics import FloatArray, Oscillator
 from .errors import ParameterError
 from .params import SensorParams
+from .trajectory import Stops
 
 FloatOrArray = TypeVar('FloatOrArray', float, FloatArray)
 
@@ -44,6 +45,9 @@ class AxisModel:
         Sense gap d0 [m] and electrode area A [m^2] of the parallel plate.
     contact_gap_m
         Gap left at contact [m]: the stops are at ``x = +-(d0 - contact_gap_m)``.
+    contact_restitution, contact_sticking_speed_m_per_s
+        Rebound speed over impact speed at the stops; impacts slower than the sticking speed
+        end on the stop.
     temperature_k
         Temperature for the Brownian noise [K].
     stiffness_source
@@ -56,6 +60,8 @@ class AxisModel:
     damping_n_s_per_m: float
     rest_gap_m: float
     contact_gap_m: float
+    contact_restitution: float
+    contact_sticking_speed_m_per_s: float
     electrode_area_m2: float
     temperature_k: float
     stiffness_source: str
@@ -75,6 +81,11 @@ class AxisModel:
     def stop_m(self) -> float:
         """Travel to either stop, ``d0 - contact_gap`` [m]."""
         return self.rest_gap_m - self.contact_gap_m
+
+    @property
+    def stops(self) -> Stops:
+        """The end stops: travel ``d0 - contact_gap``, restitution, sticking speed."""
+        return Stops(self.stop_m, self.contact_restitution, self.contact_sticking_speed_m_per_s)
 
     @property
     def sensitivity_m_per_mps2(self) -> float:
@@ -165,6 +176,8 @@ def _axis(params: SensorParams, axis: str, mass: float, area: float) -> AxisMode
         damping_n_s_per_m=b,
         rest_gap_m=gap,
         contact_gap_m=params.contact_gap_m,
+        contact_restitution=params.contact_restitution,
+        contact_sticking_speed_m_per_s=params.contact_sticking_speed_m_per_s,
         electrode_area_m2=override.electrode_area_m2 or area,
         temperature_k=params.temperature_k,
         stiffness_source='geometry' if override.stiffness_n_per_m is None else 'override',

@@ -222,6 +222,23 @@ _DEVICE: Final = (
         'the stops are at x = +-(d0 - contact_gap_m)',
     ),
     ParamSpec(
+        name='contact_restitution',
+        default=0.0,
+        unit='',
+        minimum=0.0,
+        maximum=0.99,
+        description='coefficient of restitution e at the stops: rebound speed = e x impact '
+        'speed (0: the proof mass stays on the stop, inelastic)',
+    ),
+    ParamSpec(
+        name='contact_sticking_speed_m_per_s',
+        default=1.0e-3,
+        unit='m/s',
+        minimum=1.0e-9,
+        maximum=10.0,
+        description='with e > 0, an impact slower than this sticks (ends the bounces)',
+    ),
+    ParamSpec(
         name='electrode_area_m2',
         default=0.0,
         unit='m^2',
@@ -462,6 +479,8 @@ class SensorParams:
     quality_factor: float = 0.0
     rest_gap_m: float = 2.0e-6
     contact_gap_m: float = 1.0e-8
+    contact_restitution: float = 0.0
+    contact_sticking_speed_m_per_s: float = 1.0e-3
     electrode_area_m2: float = 0.0
     temperature_k: float = 300.0
     input_hold: InputHold = 'zoh'

@@ -136,7 +136,7 @@ def prepare(sensor: Sensor, log: CommandLog) -> dict[str, PreparedAxis]:
     return {
         axis: PreparedAxis(
             sensor.axes[axis].oscillator,
-            sensor.axes[axis].stop_m,
+            sensor.axes[axis].stops,
             segments[axis],
             start_ns=log.start_ns,
             end_ns=log.end_ns,

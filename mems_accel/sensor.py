@@ -147,7 +147,7 @@ class Sensor:
         for column, axis in enumerate(AXES):
             model = self.axes[axis]
             run = simulate_axis_with_stops(
-                model.oscillator, model.stop_m, segments[axis], stamps, start_ns=start_ns
+                model.oscillator, model.stops, segments[axis], stamps, start_ns=start_ns
             )
             x[:, column], v[:, column], contacts[axis] = run.x_m, run.v_m_per_s, run.contacts
             capacitance[:, column] = model.capacitance_f(x[:, column])

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate
 from .errors import CommandError
 from .inputs import InputSegments, IntArray
-from .trajectory import AxisTrajectory, ContactEvent, contact_bound
+from .trajectory import AxisTrajectory, ContactEvent, Stops, contact_bound
 
 
 @dataclass(frozen=True)
@@ -131,17 +131,24 @@ class PreparedAxis:
 
     Parameters
     ----------
-    osc, gap_m, segments
-        The axis, the travel to either stop [m] and its input.
+    osc, stops, segments
+        The axis, its end stops (or the travel to either stop [m]) and its input.
     start_ns, end_ns
         The proof mass is at rest at ``start_ns``; stamps up to ``end_ns`` are evaluated.
     """
 
     def __init__(
-        self, osc: Oscillator, gap_m: float, segments: InputSegments, *, start_ns: int, end_ns: int
+        self,
+        osc: Oscillator,
+        stops: Stops | float,
+        segments: InputSegments,
+        *,
+        start_ns: int,
+        end_ns: int,
     ) -> None:
         self.osc = osc
-        self.gap_m = gap_m
+        stops = stops if isinstance(stops, Stops) else Stops(stops)
+        self.gap_m = gap_m = stops.travel_m
         self.start_ns = start_ns
         self._states = segment_states(osc, segments, start_ns)
         seen = self._states.segments
@@ -160,7 +167,7 @@ class PreparedAxis:
         self._pieces: tuple[IntArray, FloatArray, FloatArray] | None = None
         if float(bounds.max(initial=0.0)) <= gap_m:
             return
-        trajectory = AxisTrajectory(osc, gap_m, segments, start_ns, record=True)
+        trajectory = AxisTrajectory(osc, stops, segments, start_ns, record=True)
         trajectory.state_at(end)
         pieces = trajectory.pieces
         base = np.array([p.base_ns for p in pieces], dtype=np.int64)
@@ -195,15 +202,15 @@ class PreparedAxis:
 
 def simulate_axis_with_stops(
     osc: Oscillator,
-    gap_m: float,
+    stops: Stops | float,
     segments: InputSegments,
     stamps_ns: IntArray | ArrayLike,
     *,
     start_ns: int,
 ) -> AxisRun:
-    """Like :func:`simulate_axis` from rest at ``start_ns``, with the stops at ``+-gap_m``."""
+    """Like :func:`simulate_axis` from rest at ``start_ns``, with the end stops."""
     stamps = np.asarray(stamps_ns, dtype=np.int64)
     end = int(stamps.max()) if stamps.size else start_ns
-    prepared = PreparedAxis(osc, gap_m, segments, start_ns=start_ns, end_ns=end)
+    prepared = PreparedAxis(osc, stops, segments, start_ns=start_ns, end_ns=end)
     x, v = prepared.evaluate(stamps)
     return AxisRun(x, v, prepared.contacts)

@@ -32,6 +32,15 @@ _SCAN_CHUNK = 65_536
 
 
 @dataclass(frozen=True)
+class Stops:
+    """The end stops of one axis: travel to either stop [m], restitution, sticking speed."""
+
+    travel_m: float
+    restitution: float = 0.0
+    sticking_speed_m_per_s: float = 1.0e-3
+
+
+@dataclass(frozen=True)
 class AxisState:
     """Displacement [m], velocity [m/s] and stop (-1, 0 free, +1 at the electrode)."""
 
@@ -120,8 +129,8 @@ class AxisTrajectory:
     ----------
     osc
         The axis's k, m, b.
-    gap_m
-        Clearance to each stop [m].
+    stops
+        The stops (:class:`Stops`), or just the travel to each stop [m] (inelastic).
     segments
         The force on the proof mass (:class:`~mems_accel.inputs.InputSegments`).
     start_ns
@@ -130,12 +139,16 @@ class AxisTrajectory:
         The state at ``start_ns`` (at rest, free, by default).
     record
         Keep every piece (for vectorized evaluation of many samples afterwards).
+
+    At a stop the proof mass rebounds with ``restitution`` times its impact speed, unless the
+    rebound would be slower than ``sticking_speed_m_per_s`` (always so with restitution 0):
+    then it stays on the stop. A bounce loses ``1 - e^2`` of the impact's kinetic energy.
     """
 
     def __init__(
         self,
         osc: Oscillator,
-        gap_m: float,
+        stops: Stops | float,
         segments: InputSegments,
         start_ns: int,
         state: AxisState | None = None,
@@ -143,7 +156,10 @@ class AxisTrajectory:
         record: bool = False,
     ) -> None:
         self.osc = osc
-        self.gap_m = gap_m
+        stops = stops if isinstance(stops, Stops) else Stops(stops)
+        self.gap_m = stops.travel_m
+        self.restitution = stops.restitution
+        self.sticking_speed_m_per_s = stops.sticking_speed_m_per_s
         self._segments = segments.from_time(start_ns)
         self._next = 1  # index of the next breakpoint in self._segments
         self.contacts: list[ContactEvent] = []
@@ -214,7 +230,11 @@ class AxisTrajectory:
             tau, side = hit
             _, v = self._x(piece, tau)
             self.contacts.append(ContactEvent(piece.base_ns, piece.offset_s + tau, side, abs(v)))
-            self._continue_at(tau, AxisState(side * self.gap_m, 0.0, side))
+            rebound = self.restitution * abs(v)
+            if rebound > self.sticking_speed_m_per_s:  # a bounce: leaves the stop at once
+                self._continue_at(tau, AxisState(side * self.gap_m, -side * rebound, 0))
+            else:
+                self._continue_at(tau, AxisState(side * self.gap_m, 0.0, side))
 
     def _release_tau(self, piece: Piece, side: int) -> float | None:
         """When the force stops pushing into the stop (tau, or None: never)."""

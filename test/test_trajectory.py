@@ -100,3 +100,31 @@ def test_scalar_and_vector_propagation_agree(zeta: float) -> None:
     scalar = np.array([propagate_scalar(osc, *args, float(t)) for t in taus])
     np.testing.assert_allclose(scalar[:, 0], x, rtol=1e-13, atol=1e-25)
     np.testing.assert_allclose(scalar[:, 1], v, rtol=1e-13, atol=1e-20)
+
+
+@pytest.mark.parametrize('restitution', [0.3, 0.8])
+def test_bounces_lose_one_minus_e_squared_of_their_energy(restitution: float) -> None:
+    from mems_accel.trajectory import Stops
+
+    stops = Stops(GAP, restitution, 1e-4)
+    force = 1.2 * K * GAP  # pushes into the stop: bounces shrink, then it sticks
+    trajectory = AxisTrajectory(OSC, stops, hold_commands([0], [force], 'zoh'), 0, record=True)
+    trajectory.state_at(5_000_000)
+    speeds = [c.impact_speed_m_per_s for c in trajectory.contacts]
+    assert len(speeds) >= 3
+    rebounds = [
+        p.state.v_m_per_s
+        for p in trajectory.pieces
+        if p.state.stop == 0 and p.state.x_m == GAP and p.state.v_m_per_s != 0.0
+    ]
+    for impact, rebound in zip(speeds, rebounds, strict=False):
+        # Kinetic energy after / before the bounce at the same position: e^2.
+        assert (rebound / impact) ** 2 == pytest.approx(restitution**2, rel=1e-12)
+    assert speeds[-1] * restitution <= 1e-4  # the last impact sticks
+    assert trajectory.state_at(5_000_000).stop == 1
+    stamps = np.arange(0, 5_000_000, 1_000, dtype=np.int64)
+    run = simulate_axis_with_stops(
+        OSC, stops, hold_commands([0], [force], 'zoh'), stamps, start_ns=0
+    )
+    assert run.x_m.max() <= GAP  # never past the stop
+    assert len(run.contacts) == len(speeds)
