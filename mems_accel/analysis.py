@@ -223,6 +223,9 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
             'peak, overshoot, settling and frequency are not measurable (aliased)'
         )
     result['sample_rate_hz'] = rate_hz
+    if aliased:  # where the ringing shows up in the sampled stream
+        f_n = osc.natural_frequency_hz
+        result['aliased_frequency_hz'] = abs(f_n - round(f_n / rate_hz) * rate_hz)
     if given.kind == 'step':
         assert given.level_n is not None
         expected = closed_form.step_response_m(t, force_n=given.level_n, **kwargs)
@@ -230,6 +233,14 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
             tail = xa[int(0.8 * xa.size) :]
             result['static_displacement_closed_form_m'] = given.level_n / k
             result['steady_state_m'] = float(tail.max() + tail.min()) / 2
+            for key in (
+                'peak_m',
+                'overshoot_ratio',
+                'settling_time_s',
+                'measured_natural_frequency_hz',
+                'measured_oscillation_frequency_hz',
+            ):
+                result[key] = None  # not measurable from aliased samples: null, not invented
         else:
             result.update(
                 _step_measures(

@@ -145,3 +145,13 @@ def test_too_short_to_measure(tmp_path: Path) -> None:
     x = json.loads(done.stdout)['axes']['x']
     assert x['partial'] and x.get('measured_natural_frequency_hz') is None
     assert not math.isnan(float(x['natural_frequency_hz']))
+
+
+def test_a_1_khz_stream_is_flagged_as_aliased(bags: dict[str, Path], tmp_path: Path) -> None:
+    ok('replay', bags['commands'], '--out', tmp_path / 'slow', '--rate', '1000')
+    x = json.loads(ok('analyze', tmp_path / 'slow', '--json'))['axes']['x']
+    assert 'aliased' in x['partial']
+    assert x['overshoot_ratio'] is None and x['measured_natural_frequency_hz'] is None
+    f_n = OSC.natural_frequency_hz
+    assert x['aliased_frequency_hz'] == pytest.approx(abs(f_n - 7000.0), rel=1e-12)  # 342 Hz
+    assert x['max_error_vs_closed_form_m'] < 1e-9 * x['steady_state_m']  # still exact
