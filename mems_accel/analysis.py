@@ -393,11 +393,10 @@ def verdict(run: Run, axes: dict[str, dict[str, Value]]) -> str:
     return f'{run.path.name}: no step or ramp input to compare with the closed forms'
 
 
-def report(paths: list[str | Path], *, params: SensorParams | None = None) -> dict[str, Any]:
-    """``{"axes": {...}, "files": [...]}``: the first bag's axes, and every bag's."""
+def report(runs: list[Run]) -> dict[str, Any]:
+    """``{"axes": {...}, "files": [...]}``: the first run's axes, and every run's."""
     files = []
-    for path in paths:
-        run = load_run(path, params=params)
+    for run in runs:
         axes = analyze(run)
-        files.append({'path': str(path), 'axes': axes, 'verdict': verdict(run, axes)})
+        files.append({'path': str(run.path), 'axes': axes, 'verdict': verdict(run, axes)})
     return {'axes': files[0]['axes'], 'files': files}

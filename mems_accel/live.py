@@ -101,6 +101,7 @@ class LiveSensor:
         self._anchor_states = {axis: AxisState(0.0, 0.0) for axis in AXES}
         self._last_ns = start_ns
         self._now_ns = start_ns
+        self._at_stop: tuple[int, ...] = (0, 0, 0)
         self._segments: dict[str, InputSegments] = {}
         self._trajectories: dict[str, AxisTrajectory] = {}
         self._trailing: dict[str, AxisTrajectory] = {}
@@ -110,6 +111,11 @@ class LiveSensor:
     def last_sample_ns(self) -> int:
         """The latest instant evaluated."""
         return self._last_ns
+
+    @property
+    def at_stop(self) -> tuple[int, ...]:
+        """Per axis, the stop the proof mass rests on at the last sample (-1, 0, +1)."""
+        return self._at_stop
 
     # -- commands ---------------------------------------------------------------------------
 
@@ -275,6 +281,7 @@ class LiveSensor:
             a.append(model.reading_mps2(state.x_m))
             stop.append(state.stop)
         after = sum(len(self._trajectories[axis].contacts) for axis in AXES)
+        self._at_stop = tuple(stop)
         self.counters.contacts += after - before
         return Sample(
             t_ns,

@@ -147,7 +147,7 @@ class PreparedAxis:
         end_ns: int,
     ) -> None:
         self.osc = osc
-        stops = stops if isinstance(stops, Stops) else Stops(stops)
+        stops = Stops.of(stops)
         self.gap_m = gap_m = stops.travel_m
         self.start_ns = start_ns
         self._states = segment_states(osc, segments, start_ns)

@@ -39,6 +39,11 @@ class Stops:
     restitution: float = 0.0
     sticking_speed_m_per_s: float = 1.0e-3
 
+    @classmethod
+    def of(cls, stops: Stops | float) -> Stops:
+        """``stops`` itself, or inelastic stops at that travel [m]."""
+        return stops if isinstance(stops, Stops) else cls(stops)
+
 
 @dataclass(frozen=True)
 class AxisState:
@@ -156,7 +161,7 @@ class AxisTrajectory:
         record: bool = False,
     ) -> None:
         self.osc = osc
-        stops = stops if isinstance(stops, Stops) else Stops(stops)
+        stops = Stops.of(stops)
         self.gap_m = stops.travel_m
         self.restitution = stops.restitution
         self.sticking_speed_m_per_s = stops.sticking_speed_m_per_s

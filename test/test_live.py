@@ -121,6 +121,7 @@ def test_contact_is_counted_and_bounded() -> None:
     assert max(xs) == X.stop_m  # d0 - contact_gap: C stays finite
     assert live.counters.contacts == 1 and live.counters.per_axis_contacts['x'] == 1
     assert live.sample(T0 + 2 * MS).at_stop == (1, 0, 0)
+    assert live.at_stop == (1, 0, 0)  # what the diagnostics report
 
 
 def test_a_command_stamped_ahead_of_the_samples_leaves_earlier_samples_alone() -> None:

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..analysis import analyze, load_run, verdict
+from ..analysis import load_run, report
 from ..constants import AXES
 from .common import ArgumentParser, add_parameter_options, run, sensor_params
 
@@ -83,11 +83,8 @@ def _main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     params = sensor_params(args) if (args.params_file or args.assignments) else None
     runs = [load_run(path, params=params) for path in args.bags]
-    files: list[dict[str, Any]] = []
-    for item in runs:
-        axes = analyze(item)
-        files.append({'path': str(item.path), 'axes': axes, 'verdict': verdict(item, axes)})
-    document = {'axes': files[0]['axes'], 'files': files}
+    document = report(runs)
+    files: list[dict[str, Any]] = document['files']
     if args.out:
         from .. import figures as plots  # matplotlib only when figures are wanted
 

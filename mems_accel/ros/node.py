@@ -280,7 +280,7 @@ class SensorNode(Node):
             model_values[f'{name}.natural_frequency_hz'] = f'{osc.natural_frequency_hz:.6g}'
             model_values[f'{name}.damping_ratio'] = f'{osc.damping_ratio:.6g}'
         counters = live.counters if live is not None else None
-        at_stop = live.sample(live.last_sample_ns).at_stop if live is not None else (0, 0, 0)
+        at_stop = live.at_stop if live is not None else (0, 0, 0)
         contacts = counters.contacts if counters else 0
         model_values['contacts'] = str(contacts)
         model_values['at_stop'] = ','.join(str(s) for s in at_stop)
