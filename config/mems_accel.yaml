@@ -17,6 +17,10 @@ mems_accel:
     spring_topology: series_of_pairs  # series_of_pairs (eq. 8) | parallel
     # Damping: 0 is vacuum (the paper's spacecraft case); air in the gaps is about 1e-6.
     damping_n_s_per_m: 0.0
+    damping_model: direct             # direct | squeeze_film (b from the gas film below)
+    ambient_pressure_pa: 101325.0     # squeeze_film only; 0 is vacuum
+    gas_viscosity_pa_s: 1.85e-05      # air at 300 K
+    gas_mean_free_path_m: 6.8e-08     # air at 101325 Pa (scales as 1 / pressure)
     quality_factor: 0.0               # > 0: b = sqrt(k m) / Q instead
     # Sense capacitor (the paper gives none: project defaults, see README)
     rest_gap_m: 2.0e-06
@@ -25,6 +29,14 @@ mems_accel:
     contact_sticking_speed_m_per_s: 1.0e-03  # slower rebounds stick
     electrode_area_m2: 0.0            # 0: the proof-mass face a^2
     temperature_k: 300.0
+    # Electrostatics, noise and electronics: all off, so the paper's closed forms hold
+    sense_voltage_v: 0.0              # bias across the sense gap; pull-in above V_PI (design)
+    brownian_noise: false             # true: force noise sqrt(4 kB T b) on the mass
+    readout_noise_mps2_per_rthz: 0.0  # electronics' white noise, referred to acceleration
+    readout_bias_mps2: 0.0
+    adc_bits: 0                       # 0: ideal; else quantise over +-adc_full_scale_mps2
+    adc_full_scale_mps2: 0.0          # 0: no clipping
+    noise_seed: 0
     input_hold: zoh                   # zoh (steps exact) | foh (ramps exact)
     x:
       stiffness_n_per_m: 0.0

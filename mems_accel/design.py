@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from . import closed_form
-from .constants import AXES, STANDARD_GRAVITY_MPS2
+from . import closed_form, gas
+from .constants import AXES, BOLTZMANN_J_PER_K, STANDARD_GRAVITY_MPS2
 from .model import AxisModel, build_axes, spring_stiffness_n_per_m
 from .params import SensorParams
 from .sensor import Sensor
@@ -22,6 +22,11 @@ def axis_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
     wn = osc.natural_frequency_rad_per_s
     wd = osc.damped_frequency_rad_per_s
     geometric = model.stiffness_source == 'geometry'
+    point = model.operating_point
+    free = not point.pulled_in
+    # Command force that brings the mass statically onto the electrode stop.
+    to_stop = model.effective_stiffness_n_per_m * model.stop_m - point.bias_force_n
+    thermal_m2 = BOLTZMANN_J_PER_K * model.temperature_k / model.effective_stiffness_n_per_m
     return {
         'stiffness_n_per_m': model.stiffness_n_per_m,
         'stiffness_source': model.stiffness_source,
@@ -32,6 +37,14 @@ def axis_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
         'proof_mass_kg': model.proof_mass_kg,
         'mass_source': model.mass_source,
         'damping_n_s_per_m': model.damping_n_s_per_m,
+        'damping_source': model.damping_source,
+        **_gas_figures(params, model),
+        'sense_voltage_v': point.voltage_v,
+        'pull_in_voltage_v': point.pull_in_voltage_v,
+        'pulled_in': point.pulled_in,
+        'operating_displacement_m': point.displacement_m if free else None,
+        'electrostatic_stiffness_n_per_m': point.stiffness_n_per_m if free else None,
+        'effective_stiffness_n_per_m': model.effective_stiffness_n_per_m if free else None,
         'natural_frequency_rad_per_s': wn,
         'natural_frequency_hz': osc.natural_frequency_hz,
         'period_s': 1.0 / osc.natural_frequency_hz,
@@ -44,20 +57,46 @@ def axis_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
         'step_overshoot_ratio': closed_form.step_overshoot_ratio(zeta),
         'step_peak_time_s': closed_form.step_peak_time_s(wn, zeta),
         'settling_time_2pct_s': closed_form.settling_time_2pct_s(wn, zeta),
-        'ramp_lag_s': model.damping_n_s_per_m / model.stiffness_n_per_m,
+        'ramp_lag_s': model.damping_n_s_per_m / osc.stiffness_n_per_m,
         'stop_displacement_m': model.stop_m,
-        'force_to_stop_n': model.stiffness_n_per_m * model.stop_m,
-        'static_contact_acceleration_mps2': model.stop_m / model.sensitivity_m_per_mps2,
+        'force_to_stop_n': to_stop if free else None,
+        'static_contact_acceleration_mps2': to_stop / model.proof_mass_kg if free else None,
         'step_contact_acceleration_mps2': (
-            model.stop_m
-            / model.sensitivity_m_per_mps2
-            / (1.0 + closed_form.step_overshoot_ratio(zeta))
+            to_stop / model.proof_mass_kg / (1.0 + closed_form.step_overshoot_ratio(zeta))
+            if free
+            else None
         ),
         'rest_gap_m': model.rest_gap_m,
         'electrode_area_m2': model.electrode_area_m2,
         'rest_capacitance_f': model.rest_capacitance_f,
         'capacitance_sensitivity_f_per_m': model.capacitance_sensitivity_f_per_m,
         'brownian_noise_mps2_per_rthz': model.brownian_noise_mps2_per_rthz,
+        'thermal_displacement_rms_m': math.sqrt(thermal_m2),
+        'thermal_reading_rms_mps2': math.sqrt(thermal_m2) / model.sensitivity_m_per_mps2,
+    }
+
+
+def _gas_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
+    """Knudsen number, slip viscosity and squeeze number of the sense-gap film."""
+    if model.damping_source != 'squeeze_film':
+        return {}
+    knudsen = gas.knudsen_number(
+        mean_free_path_m=params.gas_mean_free_path_m,
+        pressure_pa=params.ambient_pressure_pa,
+        gap_m=model.rest_gap_m,
+    )
+    viscosity = gas.effective_viscosity_pa_s(params.gas_viscosity_pa_s, knudsen)
+    return {
+        'ambient_pressure_pa': params.ambient_pressure_pa,
+        'knudsen_number': None if math.isinf(knudsen) else knudsen,
+        'effective_viscosity_pa_s': viscosity,
+        'squeeze_number_at_f_n': gas.squeeze_number(
+            viscosity_pa_s=viscosity,
+            width_m=math.sqrt(model.electrode_area_m2),
+            gap_m=model.rest_gap_m,
+            pressure_pa=params.ambient_pressure_pa,
+            frequency_hz=model.oscillator.natural_frequency_hz,
+        ),
     }
 
 
@@ -78,7 +117,7 @@ def modelling_notes(params: SensorParams) -> list[str]:
         'k = k_spring; all four in parallel would give 4 k_spring',
         'parallel': "four springs in parallel: k = 4 k_spring (the paper's eq. 8 gives k_spring)",
     }[params.spring_topology]
-    return [
+    notes = [
         boundary,
         topology,
         f'{params.beams_per_spring} beams in series per spring (eq. 5), joints neglected',
@@ -90,6 +129,18 @@ def modelling_notes(params: SensorParams) -> list[str]:
             else 'area from electrode_area_m2'
         ),
     ]
+    if params.damping_model == 'squeeze_film':
+        notes.append(
+            'damping: squeeze film of a square plate of the electrode area, '
+            'b = 0.4217 mu_eff A^2 / d0^3, mu_eff = mu / (1 + 9.638 Kn^1.159) (Veijola); '
+            'valid while the squeeze number is well below 1'
+        )
+    if params.sense_voltage_v:
+        notes.append(
+            'sense voltage: one electrode per axis pulls toward +x; linearized at the operating '
+            'point (k - k_e); V >= V_PI pulls the mass onto the electrode stop'
+        )
+    return notes
 
 
 def monte_carlo(

@@ -39,6 +39,11 @@ class InputSegments:
         """No input at all (u = 0 at every time)."""
         return cls(np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
 
+    @classmethod
+    def constant(cls, start_ns: int, force_n: float) -> InputSegments:
+        """``force_n`` [N] from ``start_ns`` on (zero before)."""
+        return cls(np.array([start_ns], np.int64), np.array([force_n]), np.zeros(1))
+
     def at(self, stamps_ns: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Force [N] and slope [N/s] just after each stamp (right limits)."""
         stamps = np.asarray(stamps_ns, dtype=np.int64)

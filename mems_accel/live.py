@@ -28,7 +28,8 @@ from .dynamics import NS_PER_S
 from .inputs import InputSegments, hold_commands
 from .model import AxisModel
 from .params import InputHold
-from .trajectory import AxisState, AxisTrajectory
+from .readout import Readout
+from .trajectory import AxisTrajectory
 
 CommandKind = Literal['accel', 'force']
 Outcome = Literal['applied', 'late', 'future', 'rejected']
@@ -79,6 +80,8 @@ class LiveSensor:
         the command period is within ``max_command_latency_ns``).
     max_command_latency_ns
         How far in the past a command's stamp may lie and still act from its stamp.
+    readout
+        Noise and electronics (:class:`~mems_accel.readout.Readout`); none by default.
     """
 
     def __init__(
@@ -88,8 +91,10 @@ class LiveSensor:
         start_ns: int,
         hold: InputHold = 'zoh',
         max_command_latency_ns: int = 5_000_000,
+        readout: Readout | None = None,
     ) -> None:
         self.axes = dict(axes)
+        self.readout = readout or Readout(self.axes, rate_hz=1000.0)
         self.hold: InputHold = hold
         self.max_command_latency_ns = max_command_latency_ns
         self.counters = Counters()
@@ -98,7 +103,7 @@ class LiveSensor:
             'force': [],
         }
         self._anchor_ns = start_ns
-        self._anchor_states = {axis: AxisState(0.0, 0.0) for axis in AXES}
+        self._anchor_states = {axis: self.axes[axis].rest_state for axis in AXES}
         self._last_ns = start_ns
         self._now_ns = start_ns
         self._at_stop: tuple[int, ...] = (0, 0, 0)
@@ -248,14 +253,20 @@ class LiveSensor:
 
     # -- model changes ----------------------------------------------------------------------
 
-    def reconfigure(self, axes: dict[str, AxisModel], hold: InputHold) -> None:
-        """Switch to new axis models and hold at the last sample, with no jump in the state."""
+    def reconfigure(
+        self, axes: dict[str, AxisModel], hold: InputHold, *, rate_hz: float | None = None
+    ) -> None:
+        """Switch to new axis models and hold at the last sample, with no jump in the state.
+
+        ``rate_hz``: a new output rate for the readout's white noise band.
+        """
         states = {axis: self._trajectories[axis].state_at(self._last_ns) for axis in AXES}
         self._anchor_ns = self._last_ns
         self._anchor_states = states
         self._trim()
         self.axes = dict(axes)
         self.hold = hold
+        self.readout.retune(self.axes, rate_hz=rate_hz or self.readout.rate_hz)
         self._rebuild()
 
     # -- samples ----------------------------------------------------------------------------
@@ -265,10 +276,9 @@ class LiveSensor:
         t_ns = max(t_ns, self._last_ns)
         self._last_ns = t_ns
         self._now_ns = max(self._now_ns, t_ns)
-        x, v, c, a, stop = [], [], [], [], []
+        x, v, stop = [], [], []
         before = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         for axis in AXES:
-            model = self.axes[axis]
             trajectory = self._trajectories[axis]
             known = len(trajectory.contacts)
             state = trajectory.state_at(t_ns)
@@ -277,18 +287,17 @@ class LiveSensor:
                 self.counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
             x.append(state.x_m)
             v.append(state.v_m_per_s)
-            c.append(model.capacitance_f(state.x_m))
-            a.append(model.reading_mps2(state.x_m))
             stop.append(state.stop)
         after = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         self._at_stop = tuple(stop)
         self.counters.contacts += after - before
+        displacement, capacitance, reading = self.readout.sample(t_ns, (x[0], x[1], x[2]))
         return Sample(
             t_ns,
-            (x[0], x[1], x[2]),
+            displacement,
             (v[0], v[1], v[2]),
-            (c[0], c[1], c[2]),
-            (a[0], a[1], a[2]),
+            capacitance,
+            reading,
             (stop[0], stop[1], stop[2]),
         )
 
@@ -322,7 +331,9 @@ class LiveSensor:
                 if kind == 'accel':
                     held = held.scaled(self.axes[axis].proof_mass_kg)
                 segments[axis] = segments[axis] + held
-        self._segments = segments
+        self._segments = segments = {
+            axis: self.axes[axis].with_bias(segments[axis], self._anchor_ns) for axis in AXES
+        }
         # Two walkers over the same input: one follows the samples, one trails at the anchor
         # (where late commands may still land) so that moving the anchor costs one step.
         self._trajectories, self._trailing = (

@@ -12,12 +12,13 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Final, TypeVar
 
-from . import geometry
+from . import electrostatics, gas, geometry
 from .constants import AXES, BOLTZMANN_J_PER_K, EPSILON_0_F_PER_M
 from .dynamics import FloatArray, Oscillator
 from .errors import ParameterError
+from .inputs import InputSegments
 from .params import SensorParams
-from .trajectory import Stops
+from .trajectory import AxisState, Stops
 
 FloatOrArray = TypeVar('FloatOrArray', float, FloatArray)
 
@@ -50,8 +51,15 @@ class AxisModel:
         end on the stop.
     temperature_k
         Temperature for the Brownian noise [K].
+    sense_voltage_v
+        Bias across the sense gap [V] (:mod:`mems_accel.electrostatics`).
     stiffness_source
         ``'geometry'`` or ``'override'``; ``bending``: how the beams bend on this axis.
+    damping_source
+        ``'direct'``, ``'quality_factor'``, ``'squeeze_film'`` or ``'override'``.
+
+    ``stiffness_n_per_m`` is the suspension's; with a sense voltage the dynamics use the
+    softer ``k - k_e`` (:attr:`oscillator`) around the operating point ``x_op``.
     """
 
     axis: str
@@ -64,18 +72,50 @@ class AxisModel:
     contact_sticking_speed_m_per_s: float
     electrode_area_m2: float
     temperature_k: float
+    sense_voltage_v: float
     stiffness_source: str
     mass_source: str
+    damping_source: str
     bending: geometry.Bending
 
     @cached_property
-    def oscillator(self) -> Oscillator:
-        """The mechanical part (k, m, b) that :mod:`mems_accel.dynamics` integrates."""
-        return Oscillator(
+    def operating_point(self) -> electrostatics.OperatingPoint:
+        """Where the sense voltage holds the mass, and the electrostatic stiffness ``k_e``."""
+        return electrostatics.operating_point(
             stiffness_n_per_m=self.stiffness_n_per_m,
+            rest_gap_m=self.rest_gap_m,
+            area_m2=self.electrode_area_m2,
+            voltage_v=self.sense_voltage_v,
+            stop_gap_m=self.contact_gap_m,
+        )
+
+    @property
+    def effective_stiffness_n_per_m(self) -> float:
+        """``k - k_e(x_op)`` [N/m]: the spring the dynamics see (k itself when pulled in)."""
+        return self.stiffness_n_per_m - self.operating_point.stiffness_n_per_m
+
+    @cached_property
+    def oscillator(self) -> Oscillator:
+        """The linear part (k - k_e, m, b) that :mod:`mems_accel.dynamics` integrates."""
+        return Oscillator(
+            stiffness_n_per_m=self.effective_stiffness_n_per_m,
             mass_kg=self.proof_mass_kg,
             damping_n_s_per_m=self.damping_n_s_per_m,
         )
+
+    @property
+    def rest_state(self) -> AxisState:
+        """The state before any command: at rest at ``x_op``, or on the electrode stop."""
+        if self.operating_point.pulled_in:
+            return AxisState(self.stop_m, 0.0, 1)
+        return AxisState(self.operating_point.displacement_m, 0.0)
+
+    def with_bias(self, segments: InputSegments, start_ns: int) -> InputSegments:
+        """``segments`` plus the constant electrostatic force from ``start_ns`` on [N]."""
+        bias = self.operating_point.bias_force_n
+        if bias == 0.0:
+            return segments
+        return segments + InputSegments.constant(start_ns, bias)
 
     @property
     def stop_m(self) -> float:
@@ -89,8 +129,8 @@ class AxisModel:
 
     @property
     def sensitivity_m_per_mps2(self) -> float:
-        """Static displacement per acceleration, ``x / a = m / k = 1 / w_n^2`` [m/(m/s^2)]."""
-        return self.proof_mass_kg / self.stiffness_n_per_m
+        """Static displacement per acceleration, ``m / (k - k_e) = 1 / w_n^2`` [m/(m/s^2)]."""
+        return self.proof_mass_kg / self.effective_stiffness_n_per_m
 
     @property
     def rest_capacitance_f(self) -> float:
@@ -107,8 +147,12 @@ class AxisModel:
         return EPSILON_0_F_PER_M * self.electrode_area_m2 / (self.rest_gap_m - displacement_m)
 
     def reading_mps2(self, displacement_m: FloatOrArray) -> FloatOrArray:
-        """The statically calibrated acceleration ``(k / m) x = w_n^2 x`` [m/s^2]."""
-        return self.stiffness_n_per_m / self.proof_mass_kg * displacement_m
+        """The statically calibrated acceleration ``w_n^2 (x - x_op)`` [m/s^2].
+
+        ``w_n^2 = (k - k_e) / m``; without a sense voltage ``x_op = 0`` and this is ``(k/m) x``.
+        """
+        offset = self.operating_point.displacement_m
+        return (displacement_m - offset) / self.sensitivity_m_per_mps2
 
     @property
     def brownian_force_noise_n_per_rthz(self) -> float:
@@ -142,6 +186,14 @@ def build_axes(params: SensorParams) -> dict[str, AxisModel]:
         raise ParameterError(
             'quality_factor', 'set either quality_factor or damping_n_s_per_m, not both'
         )
+    if params.damping_model == 'squeeze_film':
+        for name in ('quality_factor', 'damping_n_s_per_m'):
+            if getattr(params, name) > 0.0:
+                raise ParameterError(
+                    name, 'damping_model squeeze_film computes b: leave this at 0 or use direct'
+                )
+    if params.adc_bits and not params.adc_full_scale_mps2:
+        raise ParameterError('adc_bits', 'quantising needs adc_full_scale_mps2 > 0')
     mass = geometry.proof_mass_kg(
         density_kg_per_m3=params.density_kg_per_m3,
         side_m=params.proof_mass_side_m,
@@ -157,13 +209,16 @@ def _axis(params: SensorParams, axis: str, mass: float, area: float) -> AxisMode
     k = suspension_stiffness_n_per_m(params, bending)
     k = k if override.stiffness_n_per_m is None else override.stiffness_n_per_m
     m = mass if override.proof_mass_kg is None else override.proof_mass_kg
-    if override.damping_n_s_per_m is not None:
-        b = override.damping_n_s_per_m
-    elif params.quality_factor > 0.0:
-        b = math.sqrt(k * m) / params.quality_factor
-    else:
-        b = params.damping_n_s_per_m
     gap = override.rest_gap_m or params.rest_gap_m
+    electrode = override.electrode_area_m2 or area
+    if override.damping_n_s_per_m is not None:
+        b, source = override.damping_n_s_per_m, 'override'
+    elif params.quality_factor > 0.0:
+        b, source = math.sqrt(k * m) / params.quality_factor, 'quality_factor'
+    elif params.damping_model == 'squeeze_film':
+        b, source = squeeze_film_damping(params, gap_m=gap, area_m2=electrode), 'squeeze_film'
+    else:
+        b, source = params.damping_n_s_per_m, 'direct'
     if params.contact_gap_m >= gap:
         name = f'{axis}.rest_gap_m' if override.rest_gap_m else 'rest_gap_m'
         raise ParameterError(
@@ -178,11 +233,32 @@ def _axis(params: SensorParams, axis: str, mass: float, area: float) -> AxisMode
         contact_gap_m=params.contact_gap_m,
         contact_restitution=params.contact_restitution,
         contact_sticking_speed_m_per_s=params.contact_sticking_speed_m_per_s,
-        electrode_area_m2=override.electrode_area_m2 or area,
+        electrode_area_m2=electrode,
         temperature_k=params.temperature_k,
+        sense_voltage_v=params.sense_voltage_v,
         stiffness_source='geometry' if override.stiffness_n_per_m is None else 'override',
         mass_source='geometry' if override.proof_mass_kg is None else 'override',
+        damping_source=source,
         bending=bending,
+    )
+
+
+def squeeze_film_damping(params: SensorParams, *, gap_m: float, area_m2: float) -> float:
+    """Squeeze-film b of a square electrode plate of ``area_m2`` at ``gap_m`` [N s/m].
+
+    The gas is at ``ambient_pressure_pa``, with Veijola's slip correction (:mod:`.gas`).
+    """
+    knudsen = gas.knudsen_number(
+        mean_free_path_m=params.gas_mean_free_path_m,
+        pressure_pa=params.ambient_pressure_pa,
+        gap_m=gap_m,
+    )
+    side = math.sqrt(area_m2)
+    return gas.squeeze_film_damping_n_s_per_m(
+        viscosity_pa_s=gas.effective_viscosity_pa_s(params.gas_viscosity_pa_s, knudsen),
+        width_m=side,
+        length_m=side,
+        gap_m=gap_m,
     )
 
 

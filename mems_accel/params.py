@@ -24,9 +24,11 @@ from .constants import AXES
 from .errors import MemsAccelError, ParameterError
 from .geometry import BeamBoundary, SpringTopology
 
-Value = float | int | str
+Value = float | int | str | bool
 #: How the input is held between two commands.
 InputHold = Literal['zoh', 'foh']
+#: Where the damping comes from.
+DampingModel = Literal['direct', 'squeeze_film']
 
 #: The node name: the key of the YAML parameter file.
 NODE_NAME: Final = 'mems_accel'
@@ -59,17 +61,29 @@ class ParamSpec:
 
     def describe_range(self) -> str:
         """The allowed values as a short text for READMEs and errors."""
+        if self.kind is bool:
+            return 'true, false'
         if self.choices:
             return ', '.join(self.choices)
         if self.kind is str:
             return 'any text'
-        text = f'[{self.minimum:g}, {self.maximum:g}]'
+        assert self.minimum is not None and self.maximum is not None
+        if self.kind is int:
+            text = f'[{int(self.minimum)}, {int(self.maximum)}]'
+        else:
+            text = f'[{self.minimum:g}, {self.maximum:g}]'
         if self.unset is not None:
             text += f', {self.unset:g} = {self.unset_meaning}'
         return text
 
     def check(self, value: object) -> Value:
         """Return ``value`` converted to this parameter's type, or raise ParameterError."""
+        if self.kind is bool:
+            if isinstance(value, str) and value.lower() in ('true', 'false'):
+                return value.lower() == 'true'
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f'expected true or false, got {value!r}')
+            return value
         if self.kind is str:
             if not isinstance(value, str):
                 raise ParameterError(self.name, f'expected text, got {value!r}')
@@ -194,6 +208,41 @@ _DEVICE: Final = (
         'air in CMOS-MEMS gaps: about 1e-6)',
     ),
     ParamSpec(
+        name='damping_model',
+        default='direct',
+        unit='',
+        choices=('direct', 'squeeze_film'),
+        runtime=True,
+        description='where b comes from: direct (damping_n_s_per_m or quality_factor) or '
+        'squeeze_film (the gas film in the sense gap at ambient_pressure_pa)',
+    ),
+    ParamSpec(
+        name='ambient_pressure_pa',
+        default=101325.0,
+        unit='Pa',
+        minimum=0.0,
+        maximum=1.0e7,
+        runtime=True,
+        description='gas pressure around the device, for damping_model squeeze_film (0: vacuum)',
+    ),
+    ParamSpec(
+        name='gas_viscosity_pa_s',
+        default=1.85e-5,
+        unit='Pa s',
+        minimum=1.0e-7,
+        maximum=1.0e-2,
+        description='dynamic viscosity of the gas (air at 300 K: 1.85e-5)',
+    ),
+    ParamSpec(
+        name='gas_mean_free_path_m',
+        default=68.0e-9,
+        unit='m',
+        minimum=1.0e-10,
+        maximum=1.0e-5,
+        description='mean free path of the gas molecules at 101325 Pa (air: 68 nm); '
+        'scales as 1 / pressure',
+    ),
+    ParamSpec(
         name='quality_factor',
         default=0.0,
         unit='',
@@ -255,6 +304,68 @@ _DEVICE: Final = (
         minimum=0.0,
         maximum=1000.0,
         description='temperature for the Brownian noise density',
+    ),
+    ParamSpec(
+        name='sense_voltage_v',
+        default=0.0,
+        unit='V',
+        minimum=0.0,
+        maximum=1000.0,
+        runtime=True,
+        description='bias across each sense gap: pulls the mass toward the electrode with '
+        'eps0 A V^2 / (2 (d0 - x)^2) and softens the spring (0: no electrostatic force)',
+    ),
+    ParamSpec(
+        name='brownian_noise',
+        default=False,
+        unit='',
+        description='thermomechanical force noise sqrt(4 kB T b) on each proof mass, '
+        'with exact discrete statistics at every output stamp',
+    ),
+    ParamSpec(
+        name='readout_noise_mps2_per_rthz',
+        default=0.0,
+        unit='m/s^2/sqrt(Hz)',
+        minimum=0.0,
+        maximum=100.0,
+        description='white noise density of the electronics, referred to acceleration, '
+        'over the output Nyquist band (0: none)',
+    ),
+    ParamSpec(
+        name='readout_bias_mps2',
+        default=0.0,
+        unit='m/s^2',
+        minimum=-1000.0,
+        maximum=1000.0,
+        description='constant offset of the electronics, added to the Imu reading',
+    ),
+    ParamSpec(
+        name='adc_bits',
+        default=0,
+        unit='',
+        minimum=1,
+        maximum=32,
+        unset=0,
+        unset_meaning='ideal, not quantised',
+        description='resolution of the ADC over +-adc_full_scale_mps2 (0: ideal)',
+    ),
+    ParamSpec(
+        name='adc_full_scale_mps2',
+        default=0.0,
+        unit='m/s^2',
+        minimum=1.0e-6,
+        maximum=1.0e6,
+        unset=0.0,
+        unset_meaning='no clipping',
+        description='the reading clips at +-this value (0: no clipping; needed with adc_bits)',
+    ),
+    ParamSpec(
+        name='noise_seed',
+        default=0,
+        unit='',
+        minimum=0,
+        maximum=2147483647,
+        description='seed of every noise source (the same seed gives the same samples)',
     ),
     ParamSpec(
         name='input_hold',
@@ -476,6 +587,10 @@ class SensorParams:
     beam_boundary: BeamBoundary = 'cantilever'
     spring_topology: SpringTopology = 'series_of_pairs'
     damping_n_s_per_m: float = 0.0
+    damping_model: DampingModel = 'direct'
+    ambient_pressure_pa: float = 101325.0
+    gas_viscosity_pa_s: float = 1.85e-5
+    gas_mean_free_path_m: float = 68.0e-9
     quality_factor: float = 0.0
     rest_gap_m: float = 2.0e-6
     contact_gap_m: float = 1.0e-8
@@ -483,6 +598,13 @@ class SensorParams:
     contact_sticking_speed_m_per_s: float = 1.0e-3
     electrode_area_m2: float = 0.0
     temperature_k: float = 300.0
+    sense_voltage_v: float = 0.0
+    brownian_noise: bool = False
+    readout_noise_mps2_per_rthz: float = 0.0
+    readout_bias_mps2: float = 0.0
+    adc_bits: int = 0
+    adc_full_scale_mps2: float = 0.0
+    noise_seed: int = 0
     input_hold: InputHold = 'zoh'
     x: AxisOverrides = field(default_factory=AxisOverrides)
     y: AxisOverrides = field(default_factory=AxisOverrides)

@@ -31,6 +31,7 @@ from .constants import AXES
 from .dynamics import NS_PER_S
 from .inputs import IntArray
 from .params import NodeSettings, SensorParams
+from .readout import Readout
 from .ros.messages import (
     COMMAND_TYPES,
     OUTPUT_TYPES,
@@ -129,20 +130,12 @@ def prepare(sensor: Sensor, log: CommandLog) -> dict[str, PreparedAxis]:
     """Every axis of ``sensor`` under the commands of ``log``, from rest at its start."""
     accel = log.streams.get('accel_cmd')
     force = log.streams.get('force_cmd')
-    segments = sensor.input_segments(
+    return sensor.prepare(
         accel_mps2=None if accel is None else Commands(*accel),
         force_n=None if force is None else Commands(*force),
+        start_ns=log.start_ns,
+        end_ns=log.end_ns,
     )
-    return {
-        axis: PreparedAxis(
-            sensor.axes[axis].oscillator,
-            sensor.axes[axis].stops,
-            segments[axis],
-            start_ns=log.start_ns,
-            end_ns=log.end_ns,
-        )
-        for axis in AXES
-    }
 
 
 def replay(
@@ -162,6 +155,7 @@ def replay(
     sensor = Sensor(params)
     prepared = prepare(sensor, log)
     stamps = grid(log.start_ns, log.end_ns, rate)
+    readout = sensor.readout(rate_hz=rate)
     custom = {
         CUSTOM_PARAMETERS: {**params.to_values(), 'frame_id': settings.frame_id},
         CUSTOM_REPLAY: {
@@ -185,7 +179,7 @@ def replay(
                 topic, stamp, data = commands[next_command]
                 bag.write(topic, stamp, data)
                 next_command += 1
-            _write_outputs(bag, sensor, prepared, chunk, settings.frame_id)
+            _write_outputs(bag, readout, prepared, chunk, settings.frame_id)
             if progress is not None:
                 progress(min(1.0, (first + chunk.size) / stamps.size))
         for topic, stamp, data in commands[next_command:]:
@@ -200,20 +194,21 @@ def replay(
 
 def _write_outputs(
     bag: BagWriter,
-    sensor: Sensor,
+    readout: Readout,
     prepared: dict[str, PreparedAxis],
     stamps: IntArray,
     frame_id: str,
 ) -> None:
-    x = np.zeros((stamps.size, 3))
-    capacitance = np.zeros_like(x)
-    reading = np.zeros_like(x)
-    for column, axis in enumerate(AXES):
-        model = sensor.axes[axis]
-        x[:, column] = prepared[axis].evaluate(stamps)[0]
-        capacitance[:, column] = model.capacitance_f(x[:, column])
-        reading[:, column] = model.reading_mps2(x[:, column])
-    payloads = output_payloads(stamps, frame_id, x, capacitance, reading)
+    x = np.column_stack([prepared[axis].evaluate(stamps)[0] for axis in AXES])
+    out = readout.block(stamps, x)
+    payloads = output_payloads(
+        stamps,
+        frame_id,
+        out.displacement_m,
+        out.capacitance_f,
+        out.acceleration_mps2,
+        readout.covariance,
+    )
     stamp_list = stamps.tolist()
     for topic, (blob, size) in payloads.items():
         bag.write_many(topic, stamp_list, split_payloads(blob, size))

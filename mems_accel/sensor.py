@@ -21,12 +21,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .constants import AXES
-from .dynamics import FloatArray
+from .dynamics import NS_PER_S, FloatArray
 from .errors import CommandError
 from .inputs import InputSegments, IntArray, hold_commands
 from .model import AxisModel, build_axes
 from .params import InputHold, SensorParams, load_parameter_file, parse_assignments
-from .simulate import simulate_axis_with_stops
+from .readout import Readout, ReadoutSettings
+from .simulate import PreparedAxis
 from .trajectory import ContactEvent
 
 
@@ -114,6 +115,37 @@ class Sensor:
                 segments[axis] = segments[axis] + held
         return segments
 
+    def prepare(
+        self,
+        *,
+        accel_mps2: Commands | None = None,
+        force_n: Commands | None = None,
+        hold: InputHold | None = None,
+        start_ns: int,
+        end_ns: int,
+    ) -> dict[str, PreparedAxis]:
+        """Every axis under the commands, from its rest state at ``start_ns`` to ``end_ns``.
+
+        The rest state and the constant electrostatic force come from the axis model
+        (:attr:`AxisModel.rest_state`, :meth:`AxisModel.with_bias`).
+        """
+        segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
+        return {
+            axis: PreparedAxis(
+                model.oscillator,
+                model.stops,
+                model.with_bias(segments[axis], start_ns),
+                start_ns=start_ns,
+                end_ns=end_ns,
+                state=model.rest_state,
+            )
+            for axis, model in self.axes.items()
+        }
+
+    def readout(self, *, rate_hz: float) -> Readout:
+        """A fresh readout chain (noise from its seed) for outputs at ``rate_hz``."""
+        return Readout(self.axes, ReadoutSettings.of(self.params), rate_hz=rate_hz)
+
     def simulate(
         self,
         stamps_ns: ArrayLike,
@@ -128,35 +160,37 @@ class Sensor:
         The proof mass is at rest at ``start_ns`` (default: the first output stamp or
         command, whichever is earlier). ``hold`` defaults to ``params.input_hold``.
         The proof mass stops at ``+-(rest_gap_m - contact_gap_m)`` (see
-        :mod:`mems_accel.trajectory`); ``contacts`` lists when it reached a stop.
+        :mod:`mems_accel.trajectory`); ``contacts`` lists when it reached a stop. Noise and
+        electronics (:mod:`mems_accel.readout`) apply as configured, with the median stamp
+        spacing as the output rate; ``velocity_m_per_s`` is the noise-free velocity.
         """
         stamps = np.asarray(stamps_ns)
         if stamps.ndim != 1 or (stamps.size and not np.issubdtype(stamps.dtype, np.integer)):
             raise CommandError('output stamps must be a 1-D array of integer nanoseconds')
         stamps = stamps.astype(np.int64)
-        segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
+        if stamps.size and np.any(np.diff(stamps) < 0):
+            raise CommandError('output stamps must not decrease')
         if start_ns is None:
+            segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
             firsts = [int(s.start_ns[0]) for s in segments.values() if s.start_ns.size]
             firsts += [int(stamps.min())] if stamps.size else []
             start_ns = min(firsts, default=0)
+        end_ns = int(stamps.max()) if stamps.size else start_ns
+        prepared = self.prepare(
+            accel_mps2=accel_mps2, force_n=force_n, hold=hold, start_ns=start_ns, end_ns=end_ns
+        )
         x = np.zeros((stamps.size, len(AXES)))
         v = np.zeros_like(x)
-        capacitance = np.zeros_like(x)
-        reading = np.zeros_like(x)
-        contacts = {}
         for column, axis in enumerate(AXES):
-            model = self.axes[axis]
-            run = simulate_axis_with_stops(
-                model.oscillator, model.stops, segments[axis], stamps, start_ns=start_ns
-            )
-            x[:, column], v[:, column], contacts[axis] = run.x_m, run.v_m_per_s, run.contacts
-            capacitance[:, column] = model.capacitance_f(x[:, column])
-            reading[:, column] = model.reading_mps2(x[:, column])
+            x[:, column], v[:, column] = prepared[axis].evaluate(stamps)
+        spacing = np.diff(stamps)
+        rate = NS_PER_S / float(np.median(spacing)) if spacing.size and spacing.any() else 1.0e3
+        readings = self.readout(rate_hz=rate).block(stamps, x)
         return SimulationResult(
             stamps_ns=stamps,
-            displacement_m=x,
+            displacement_m=readings.displacement_m,
             velocity_m_per_s=v,
-            capacitance_f=capacitance,
-            acceleration_mps2=reading,
-            contacts=contacts,
+            capacitance_f=readings.capacitance_f,
+            acceleration_mps2=readings.acceleration_mps2,
+            contacts={axis: prepared[axis].contacts for axis in AXES},
         )

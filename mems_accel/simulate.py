@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate
 from .errors import CommandError
 from .inputs import InputSegments, IntArray
-from .trajectory import AxisTrajectory, ContactEvent, Stops, contact_bound
+from .trajectory import AxisState, AxisTrajectory, ContactEvent, Stops, contact_bound
 
 
 @dataclass(frozen=True)
@@ -134,7 +134,8 @@ class PreparedAxis:
     osc, stops, segments
         The axis, its end stops (or the travel to either stop [m]) and its input.
     start_ns, end_ns
-        The proof mass is at rest at ``start_ns``; stamps up to ``end_ns`` are evaluated.
+        The proof mass is in ``state`` at ``start_ns`` (at rest at 0 by default); stamps up
+        to ``end_ns`` are evaluated.
     """
 
     def __init__(
@@ -145,12 +146,16 @@ class PreparedAxis:
         *,
         start_ns: int,
         end_ns: int,
+        state: AxisState | None = None,
     ) -> None:
         self.osc = osc
         stops = Stops.of(stops)
         self.gap_m = gap_m = stops.travel_m
         self.start_ns = start_ns
-        self._states = segment_states(osc, segments, start_ns)
+        state = state or AxisState(0.0, 0.0)
+        self._states = segment_states(
+            osc, segments, start_ns, x0_m=state.x_m, v0_m_per_s=state.v_m_per_s
+        )
         seen = self._states.segments
         end = max(end_ns, int(seen.start_ns[-1]))
         lengths = np.append(np.diff(seen.start_ns), end - int(seen.start_ns[-1])) / NS_PER_S
@@ -165,9 +170,9 @@ class PreparedAxis:
         )
         self.contacts: tuple[ContactEvent, ...] = ()
         self._pieces: tuple[IntArray, FloatArray, FloatArray] | None = None
-        if float(bounds.max(initial=0.0)) <= gap_m:
+        if not state.stop and float(bounds.max(initial=0.0)) <= gap_m:
             return
-        trajectory = AxisTrajectory(osc, stops, segments, start_ns, record=True)
+        trajectory = AxisTrajectory(osc, stops, segments, start_ns, state, record=True)
         trajectory.state_at(end)
         pieces = trajectory.pieces
         base = np.array([p.base_ns for p in pieces], dtype=np.int64)
@@ -207,10 +212,11 @@ def simulate_axis_with_stops(
     stamps_ns: IntArray | ArrayLike,
     *,
     start_ns: int,
+    state: AxisState | None = None,
 ) -> AxisRun:
-    """Like :func:`simulate_axis` from rest at ``start_ns``, with the end stops."""
+    """Like :func:`simulate_axis` from ``state`` (rest) at ``start_ns``, with the end stops."""
     stamps = np.asarray(stamps_ns, dtype=np.int64)
     end = int(stamps.max()) if stamps.size else start_ns
-    prepared = PreparedAxis(osc, stops, segments, start_ns=start_ns, end_ns=end)
+    prepared = PreparedAxis(osc, stops, segments, start_ns=start_ns, end_ns=end, state=state)
     x, v = prepared.evaluate(stamps)
     return AxisRun(x, v, prepared.contacts)

@@ -140,5 +140,8 @@ def test_readme_documents_every_parameter() -> None:
         _, _, unit, default, allowed, _, _ = row
         assert unit == (spec.unit or '-'), name
         assert allowed == spec.describe_range(), name
-        shown = default if spec.kind is str else spec.kind(float(default))
+        if spec.kind is bool:
+            shown: object = default == 'true'
+        else:
+            shown = default if spec.kind is str else spec.kind(float(default))
         assert shown == spec.default, name

@@ -18,6 +18,12 @@ _ROWS = (
     ('stiffness_n_per_m', 'stiffness k', 'N/m'),
     ('proof_mass_kg', 'proof mass m', 'kg'),
     ('damping_n_s_per_m', 'damping b', 'N s/m'),
+    ('damping_source', 'damping from', ''),
+    ('knudsen_number', 'gas film Knudsen number', ''),
+    ('squeeze_number_at_f_n', 'squeeze number at f_n (<< 1)', ''),
+    ('pull_in_voltage_v', 'pull-in voltage V_PI', 'V'),
+    ('operating_displacement_m', 'operating point x_op at V', 'm'),
+    ('effective_stiffness_n_per_m', 'k - k_e at V', 'N/m'),
     ('natural_frequency_hz', 'natural frequency f_n', 'Hz'),
     ('period_s', 'period', 's'),
     ('damping_ratio', 'damping ratio zeta', ''),
@@ -34,6 +40,8 @@ _ROWS = (
     ('rest_capacitance_f', 'rest capacitance C0', 'F'),
     ('capacitance_sensitivity_f_per_m', 'dC/dx at rest', 'F/m'),
     ('brownian_noise_mps2_per_rthz', 'Brownian noise', 'm/s^2/rtHz'),
+    ('thermal_displacement_rms_m', 'thermal motion rms sqrt(kB T/k)', 'm'),
+    ('thermal_reading_rms_mps2', 'thermal reading rms (full band)', 'm/s^2'),
 )
 
 
@@ -50,7 +58,7 @@ def format_table(figures: dict[str, dict[str, Figure]], notes: list[str]) -> str
     axes = list(figures)
     lines = [f'{"":34}' + ''.join(f'{axis:>14}' for axis in axes) + '  unit']
     for key, label, unit in _ROWS:
-        cells = ''.join(f'{_cell(figures[axis][key]):>14}' for axis in axes)
+        cells = ''.join(f'{_cell(figures[axis].get(key)):>14}' for axis in axes)
         lines.append(f'{label:34}{cells}  {unit}')
     lines.append('')
     lines.append('modelling choices:')

@@ -283,13 +283,13 @@ class SampleEncoder:
     publishing bytes skips building, converting and serializing message objects.
     """
 
-    def __init__(self, frame_id: str) -> None:
+    def __init__(self, frame_id: str, covariance: Sequence[float] = (0.0,) * 9) -> None:
         name = frame_id.encode() + b'\x00'
         padding = _data_offset(frame_id) - 16 - len(name)
         self._frame = struct.pack('<I', len(name)) + name + b'\x00' * padding
         self._imu_head = struct.pack('<4d', 0.0, 0.0, 0.0, 1.0) + _NOT_PROVIDED.tobytes()
         self._imu_mid = struct.pack('<3d', 0.0, 0.0, 0.0) + _NOT_PROVIDED.tobytes()
-        self._imu_tail = bytes(72)  # linear_acceleration_covariance: no noise model active
+        self._imu_tail = struct.pack('<9d', *covariance)  # linear_acceleration_covariance
 
     def encode(self, sample: Sample) -> dict[str, bytes]:
         """topic -> CDR bytes of one sample."""

@@ -39,6 +39,7 @@ from ..errors import MemsAccelError
 from ..live import LiveSensor, seconds_to_ns
 from ..model import build_axes
 from ..params import PARAMETERS, NodeSettings, ParamSpec, SensorParams, Value
+from ..readout import Readout, ReadoutSettings
 from .messages import (
     COMMAND_TYPES,
     DIAGNOSTICS_TOPIC,
@@ -66,6 +67,9 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         read_only=not spec.runtime,
         additional_constraints=f'allowed: {spec.describe_range()}',
     )
+    if spec.kind is bool:
+        text.type = ParameterType.PARAMETER_BOOL
+        return text
     if spec.kind is str:
         text.type = ParameterType.PARAMETER_STRING
         return text
@@ -157,11 +161,14 @@ class SensorNode(Node):
         values = self._values()
         params = SensorParams.from_values(values)
         settings = NodeSettings.from_values(values)
-        if params != self._params:
+        if params != self._params or settings.output_rate_hz != self._settings.output_rate_hz:
             self._params = params
             self._axes = build_axes(params)
             if self._live is not None:
-                self._live.reconfigure(self._axes, params.input_hold)
+                self._live.reconfigure(
+                    self._axes, params.input_hold, rate_hz=settings.output_rate_hz
+                )
+                self._encoder = SampleEncoder(settings.frame_id, self._live.readout.covariance)
         if settings.output_rate_hz != self._settings.output_rate_hz:
             self._settings = settings
             self.destroy_timer(self._tick_timer)
@@ -191,12 +198,19 @@ class SensorNode(Node):
             )
             live = None
         if live is None:
+            readout = Readout(
+                self._axes,
+                ReadoutSettings.of(self._params),
+                rate_hz=self._settings.output_rate_hz,
+            )
             live = self._live = LiveSensor(
                 self._axes,
                 start_ns=now,
                 hold=self._params.input_hold,
                 max_command_latency_ns=seconds_to_ns(self._settings.max_command_latency_s),
+                readout=readout,
             )
+            self._encoder = SampleEncoder(self._settings.frame_id, readout.covariance)
             period = self._period_ns()
             self._next_ns = -(-now // period) * period
         return live
@@ -287,13 +301,26 @@ class SensorNode(Node):
         if counters:
             speed = counters.last_impact_speed_m_per_s
             model_values['last_impact_speed_m_per_s'] = f'{speed:.6g}'
+        clipped = live.readout.clipped if live is not None else 0
+        model_values['clipped_samples'] = str(clipped)
+        pulled_in = [name for name, a in self._axes.items() if a.operating_point.pulled_in]
+        for name, axis in self._axes.items():
+            point = axis.operating_point
+            model_values[f'{name}.pull_in_voltage_v'] = f'{point.pull_in_voltage_v:.6g}'
         undamped = any(a.damping_n_s_per_m == 0.0 for a in self._axes.values())
-        model_level = _WARN if any(at_stop) else _OK
-        model_text = (
-            'proof mass on a stop'
-            if any(at_stop)
-            else ('undamped: never settles' if undamped else 'ok')
-        )
+        if pulled_in:
+            model_level = _ERROR
+            model_text = (
+                f'pull-in on {",".join(pulled_in)}: sense_voltage_v = '
+                f'{self._params.sense_voltage_v:g} V is at or above V_PI; the mass is held on '
+                'the electrode'
+            )
+        elif any(at_stop) or clipped:
+            model_level = _WARN
+            model_text = 'proof mass on a stop' if any(at_stop) else 'reading clipped by the ADC'
+        else:
+            model_level = _OK
+            model_text = 'undamped: never settles' if undamped else 'ok'
         rejected = counters.rejected if counters else 0
         late = (counters.late + counters.future) if counters else 0
         input_values = {

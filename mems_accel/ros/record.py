@@ -86,7 +86,9 @@ def _node_parameters(node: Node, name: str, timeout_s: float = 3.0) -> dict[str,
         values = {}
         for spec, value in zip(PARAMETERS.values(), future.result().values, strict=True):
             values[spec.name] = (
-                value.string_value
+                value.bool_value
+                if spec.kind is bool
+                else value.string_value
                 if spec.kind is str
                 else value.integer_value
                 if spec.kind is int

@@ -1,0 +1,194 @@
+"""From the proof mass to the published values: Brownian noise, capacitance, electronics, ADC.
+
+Per axis and output stamp:
+
+1. ``x = x_mech + x_brownian`` (:mod:`mems_accel.noise`), kept within the stops; on a stop the
+   mass is pinned and the noise does not move it;
+2. ``C = eps0 A / (d0 - x)``;
+3. the Imu reading ``w_n^2 (x - x_op) + bias + n``, ``n`` white of density ``rho`` over the
+   output Nyquist band (``sigma = rho sqrt(f_s / 2)``);
+4. the ADC: clipped to ``+-full_scale`` and, with ``bits``, rounded to the step
+   ``2 full_scale / 2^bits`` (codes ``-2^(bits-1)`` to ``2^(bits-1) - 1``).
+
+The front end is the paper's order-zero floating-gate divider: the reading is the
+displacement at the sampling instant, with no filter (ringing above Nyquist aliases).
+Everything is off in the paper's configuration, where this is just ``C(x)`` and ``(k/m) x``.
+The live node (:meth:`Readout.sample`) and the offline paths (:meth:`Readout.block`) use the
+same arithmetic and the same seeded streams, so they publish the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constants import AXES
+from .dynamics import FloatArray
+from .inputs import IntArray
+from .model import AxisModel
+from .noise import Normals, ThermalNoise, white_sigma
+from .params import SensorParams
+
+Triple = tuple[float, float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReadoutSettings:
+    """The noise and electronics parameters (see :mod:`mems_accel.params`)."""
+
+    brownian: bool = False
+    noise_mps2_per_rthz: float = 0.0
+    bias_mps2: float = 0.0
+    adc_bits: int = 0
+    full_scale_mps2: float = 0.0
+    seed: int = 0
+
+    @classmethod
+    def of(cls, params: SensorParams) -> ReadoutSettings:
+        """The settings of a parameter set."""
+        return cls(
+            brownian=params.brownian_noise,
+            noise_mps2_per_rthz=params.readout_noise_mps2_per_rthz,
+            bias_mps2=params.readout_bias_mps2,
+            adc_bits=params.adc_bits,
+            full_scale_mps2=params.adc_full_scale_mps2,
+            seed=params.noise_seed,
+        )
+
+    @property
+    def step_mps2(self) -> float:
+        """The ADC step (LSB) [m/s^2], 0 when not quantising."""
+        return 2.0 * self.full_scale_mps2 / 2**self.adc_bits if self.adc_bits else 0.0
+
+
+@dataclass(frozen=True)
+class Readings:
+    """Published values per stamp and axis (columns x, y, z)."""
+
+    displacement_m: FloatArray
+    capacitance_f: FloatArray
+    acceleration_mps2: FloatArray
+
+
+class Readout:
+    """The per-sample chain of the three axes, with its noise state.
+
+    Parameters
+    ----------
+    axes
+        The axis models.
+    settings
+        Noise and electronics; all off by default.
+    rate_hz
+        The output rate: the band of the electronic white noise.
+    """
+
+    def __init__(
+        self,
+        axes: dict[str, AxisModel],
+        settings: ReadoutSettings | None = None,
+        *,
+        rate_hz: float,
+    ) -> None:
+        self.settings = settings = settings or ReadoutSettings()
+        self.clipped = 0
+        seeds = np.random.SeedSequence(settings.seed).spawn(2 * len(AXES))
+        self._brownian = (
+            [
+                ThermalNoise(axes[axis].oscillator, axes[axis].temperature_k, seeds[i])
+                for i, axis in enumerate(AXES)
+            ]
+            if settings.brownian
+            else None
+        )
+        self._white = (
+            [Normals(seeds[len(AXES) + i]) for i in range(len(AXES))]
+            if settings.noise_mps2_per_rthz
+            else None
+        )
+        self.retune(axes, rate_hz=rate_hz)
+
+    def retune(self, axes: dict[str, AxisModel], *, rate_hz: float) -> None:
+        """New axis models or output rate; the noise continues from its state."""
+        self.axes = dict(axes)
+        self.rate_hz = rate_hz
+        self._models = [self.axes[axis] for axis in AXES]
+        self._sigma = white_sigma(self.settings.noise_mps2_per_rthz, rate_hz)
+        if self._brownian is not None:
+            for noise, model in zip(self._brownian, self._models, strict=True):
+                noise.retune(model.oscillator, model.temperature_k)
+
+    @property
+    def covariance(self) -> tuple[float, ...]:
+        """The Imu ``linear_acceleration_covariance`` of the active noise [(m/s^2)^2].
+
+        Diagonal: ``w_n^4 kB T / k`` (Brownian), ``sigma^2`` (electronics) and ``q^2 / 12``
+        (quantisation) per axis. All zero (REP 145: unknown) when no noise is modelled.
+        """
+        values = [0.0] * 9
+        step = self.settings.step_mps2
+        for i, model in enumerate(self._models):
+            variance = self._sigma**2 + step**2 / 12.0
+            if self._brownian is not None:
+                gain = 1.0 / model.sensitivity_m_per_mps2
+                variance += gain**2 * self._brownian[i].displacement_variance_m2
+            values[4 * i] = variance
+        return tuple(values)
+
+    def sample(self, stamp_ns: int, displacement_m: Triple) -> tuple[Triple, Triple, Triple]:
+        """Displacement [m], capacitance [F] and reading [m/s^2] at one stamp (live path)."""
+        x = [self._with_noise(i, stamp_ns, value) for i, value in enumerate(displacement_m)]
+        c = [model.capacitance_f(value) for model, value in zip(self._models, x, strict=True)]
+        a = [self._reading(i, value) for i, value in enumerate(x)]
+        return (x[0], x[1], x[2]), (c[0], c[1], c[2]), (a[0], a[1], a[2])
+
+    def block(self, stamps_ns: IntArray, displacement_m: FloatArray) -> Readings:
+        """:meth:`sample` over many stamps (in time order) at once (offline paths)."""
+        x = np.array(displacement_m, dtype=np.float64)
+        stamps = stamps_ns.tolist()
+        if self._brownian is not None:
+            for i in range(len(AXES)):
+                column = x[:, i].tolist()
+                x[:, i] = [
+                    self._with_noise(i, t, value) for t, value in zip(stamps, column, strict=True)
+                ]
+        c = np.empty_like(x)
+        a = np.empty_like(x)
+        for i, model in enumerate(self._models):
+            c[:, i] = model.capacitance_f(x[:, i])
+            if self._white is None and not self.settings.full_scale_mps2:
+                a[:, i] = model.reading_mps2(x[:, i]) + self.settings.bias_mps2
+            else:
+                a[:, i] = [self._reading(i, value) for value in x[:, i].tolist()]
+        return Readings(x, c, a)
+
+    def _with_noise(self, axis: int, stamp_ns: int, mechanical_m: float) -> float:
+        if self._brownian is None:
+            return mechanical_m
+        noise = self._brownian[axis].at(stamp_ns)
+        travel = self._models[axis].stop_m
+        if abs(mechanical_m) >= travel:
+            return mechanical_m
+        return min(max(mechanical_m + noise, -travel), travel)
+
+    def _reading(self, axis: int, displacement_m: float) -> float:
+        value = self._models[axis].reading_mps2(displacement_m) + self.settings.bias_mps2
+        if self._white is not None:
+            value += self._sigma * self._white[axis].draw()
+        full = self.settings.full_scale_mps2
+        if not full:
+            return value
+        step = self.settings.step_mps2
+        if step:
+            half = 1 << (self.settings.adc_bits - 1)
+            code = min(max(round(value / step), -half), half - 1)
+            quantised = code * step
+            if code in (-half, half - 1) and abs(value - quantised) > 0.5 * step:
+                self.clipped += 1
+            return quantised
+        if abs(value) > full:
+            self.clipped += 1
+            return math.copysign(full, value)
+        return value
