@@ -271,3 +271,39 @@ def test_out_of_range_parameter_file_exits_2(domain: int, tmp_path) -> None:  # 
     assert err.strip().splitlines()[-1] == (
         'sensor_node: error: z.damping_n_s_per_m: -0.5 N s/m is outside [0, 1], -1 = inherit'
     )
+
+
+def test_pull_in_and_noise_reach_the_graph(domain: int) -> None:
+    # 0.5 V pulls z in (V_PI = 0.25 V) but not x, y (0.99 V); Brownian noise on with air.
+    values = {'sense_voltage_v': 0.5, 'brownian_noise': True, 'damping_n_s_per_m': 1e-6}
+    args = ['-p', 'sense_voltage_v:=0.5', '-p', 'brownian_noise:=true']
+    node = NodeProcess(domain, [*args, '-p', 'damping_n_s_per_m:=1e-6'])
+    sensor = Sensor.from_values(values)
+    try:
+        with graph(domain) as probe:
+            recorder = _start(probe, node)
+
+            def pull_in_error() -> object:
+                for array in recorder.messages['diagnostics']:
+                    for status in array.status:  # type: ignore[attr-defined]
+                        if status.name == 'mems_accel: model' and status.level == b'\x02':
+                            return status
+                return None
+
+            assert probe.spin_until(lambda: pull_in_error() is not None and recorder.count() > 300)
+            status = pull_in_error()
+            assert 'pull-in on z' in status.message  # type: ignore[attr-defined]
+            _, x = _series(recorder, 'displacement', 0)
+            assert np.all(x[:, 2] == sensor.axes['z'].stop_m)  # held on the electrode
+            x_op = sensor.axes['x'].rest_state.x_m
+            thermal = math.sqrt(
+                1.380649e-23 * 300.0 / sensor.axes['x'].oscillator.stiffness_n_per_m
+            )
+            assert np.mean(x[:, 0]) == pytest.approx(x_op, abs=0.5 * thermal)
+            assert np.std(x[:, 0]) == pytest.approx(thermal, rel=0.3)
+            imu = recorder.messages['imu/data_raw'][-1]
+            expected = sensor.readout(rate_hz=1000.0).covariance
+            np.testing.assert_allclose(imu.linear_acceleration_covariance, expected, rtol=1e-12)  # type: ignore[attr-defined]
+    finally:
+        code, _, err = node.stop(signal.SIGINT)
+    assert code == 0, err

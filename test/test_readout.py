@@ -1,0 +1,86 @@
+"""The electronics after the proof mass: order-zero sampling, bias, white noise, the ADC."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mems_accel import Commands, ParameterError, Sensor
+from mems_accel.readout import Readout, ReadoutSettings
+
+AXES = Sensor().axes
+X = AXES['x']
+
+
+def _read(settings: ReadoutSettings, accel: np.ndarray, rate_hz: float = 1e3) -> np.ndarray:
+    """The Imu reading of x for a displacement that statically reads ``accel``."""
+    readout = Readout(AXES, settings, rate_hz=rate_hz)
+    x = np.zeros((accel.size, 3))
+    x[:, 0] = accel * X.sensitivity_m_per_mps2
+    stamps = np.arange(accel.size, dtype=np.int64) * round(1e9 / rate_hz)
+    return readout.block(stamps, x).acceleration_mps2[:, 0]
+
+
+def test_paper_chain_is_order_zero_and_aliases_the_ringing() -> None:
+    # No filter: a 1 kHz stream samples the undamped 6657.9 Hz ringing, which folds to
+    # |6657.9 - 7000| = 342.1 Hz; the samples themselves are exact.
+    sensor = Sensor()
+    stamps = np.arange(0, 2_000_000_000, 1_000_000)
+    run = sensor.simulate(stamps, accel_mps2=Commands([0], [[9.80665, 0.0, 0.0]]))
+    reading = run.acceleration_mps2[:, 0]
+    np.testing.assert_allclose(reading, X.reading_mps2(run.displacement_m[:, 0]), rtol=1e-15)
+    spectrum = np.abs(np.fft.rfft(reading - reading.mean()))
+    freqs = np.fft.rfftfreq(reading.size, 1e-3)
+    f_n = X.oscillator.natural_frequency_hz
+    assert freqs[np.argmax(spectrum)] == pytest.approx(abs(f_n - 7000.0), abs=0.5)
+
+
+def test_bias_and_white_noise() -> None:
+    level = np.full(100_000, 2.0)
+    biased = _read(ReadoutSettings(bias_mps2=0.25), level)
+    np.testing.assert_allclose(biased, 2.25, rtol=1e-12)
+    # 0.01 m/s^2/rtHz over a 5 kHz Nyquist band (10 kHz output): sigma = 0.01 sqrt(5000).
+    noisy = _read(ReadoutSettings(noise_mps2_per_rthz=0.01, seed=3), level, rate_hz=1e4)
+    assert np.std(noisy) == pytest.approx(0.01 * math.sqrt(5000.0), rel=0.01)
+    assert np.mean(noisy) == pytest.approx(2.0, abs=5 * 0.01 * math.sqrt(5000.0) / math.sqrt(1e5))
+
+
+def test_quantisation_and_clipping() -> None:
+    settings = ReadoutSettings(adc_bits=8, full_scale_mps2=10.0)
+    step = 20.0 / 256
+    assert settings.step_mps2 == step
+    ramp = np.linspace(-9.9, 9.8, 10_001)
+    readout = Readout(AXES, settings, rate_hz=1e3)
+    x = np.zeros((ramp.size, 3))
+    x[:, 0] = ramp * X.sensitivity_m_per_mps2
+    out = readout.block(np.arange(ramp.size, dtype=np.int64), x).acceleration_mps2[:, 0]
+    codes = out / step
+    np.testing.assert_allclose(codes, np.round(codes), atol=1e-9)  # on the ADC's levels
+    assert np.max(np.abs(out - ramp)) <= step / 2 * (1 + 1e-9)
+    # The error of a busy signal is uniform over one step: rms step / sqrt(12).
+    assert np.std(out - ramp) == pytest.approx(step / math.sqrt(12), rel=0.02)
+    assert readout.clipped == 0
+    # Beyond the range: codes -128 .. 127, i.e. -10 and 10 - step, and counted.
+    over = Readout(AXES, settings, rate_hz=1e3)
+    x = np.zeros((3, 3))
+    x[:, 0] = np.array([-50.0, 50.0, 9.95]) * X.sensitivity_m_per_mps2
+    clipped = over.block(np.arange(3, dtype=np.int64), x).acceleration_mps2[:, 0]
+    np.testing.assert_allclose(clipped, [-10.0, 10.0 - step, 10.0 - step])
+    assert over.clipped == 2  # 9.95 is within half a step of the top code: not clipped
+    # Full scale alone clips without quantising.
+    plain = _read(ReadoutSettings(full_scale_mps2=1.0), np.array([-3.0, 0.123456789, 3.0]))
+    np.testing.assert_allclose(plain, [-1.0, 0.123456789, 1.0], rtol=1e-12)
+
+
+def test_adc_parameters_are_checked() -> None:
+    with pytest.raises(ParameterError, match='adc_bits: quantising needs adc_full_scale_mps2'):
+        Sensor.from_values({'adc_bits': 12})
+    with pytest.raises(ParameterError, match='adc_bits'):
+        Sensor.from_values({'adc_bits': 40, 'adc_full_scale_mps2': 1.0})
+    sensor = Sensor.from_values({'adc_bits': 16, 'adc_full_scale_mps2': 160.0})
+    run = sensor.simulate(
+        np.arange(0, 10_000_000, 100_000), accel_mps2=Commands([0], [[9.80665, 0.0, 0.0]])
+    )
+    assert np.all(np.abs(run.acceleration_mps2[:, 0] / (320.0 / 65536) % 1) < 1e-6)
