@@ -32,6 +32,8 @@ mems_accel:
     # Electrostatics, noise and electronics: all off, so the paper's closed forms hold
     sense_voltage_v: 0.0              # bias across the sense gap; pull-in above V_PI (design)
     brownian_noise: false             # true: force noise sqrt(4 kB T b) on the mass
+    readout_filter: none              # none (order zero) | lowpass1 | lowpass2 | integrate_dump
+    readout_cutoff_hz: 400.0          # cutoff of lowpass1 / lowpass2
     readout_noise_mps2_per_rthz: 0.0  # electronics' white noise, referred to acceleration
     readout_bias_mps2: 0.0
     adc_bits: 0                       # 0: ideal; else quantise over +-adc_full_scale_mps2

@@ -25,6 +25,7 @@ import numpy as np
 
 from .constants import AXES
 from .dynamics import NS_PER_S
+from .filters import FilterObserver
 from .inputs import InputSegments, hold_commands
 from .model import AxisModel
 from .params import InputHold
@@ -104,6 +105,10 @@ class LiveSensor:
         }
         self._anchor_ns = start_ns
         self._anchor_states = {axis: self.axes[axis].rest_state for axis in AXES}
+        front = self.readout.settings.front
+        self._anchor_filters = {
+            axis: front.rest_state(self._anchor_states[axis].x_m) for axis in AXES
+        }
         self._last_ns = start_ns
         self._now_ns = start_ns
         self._at_stop: tuple[int, ...] = (0, 0, 0)
@@ -158,6 +163,7 @@ class LiveSensor:
         saved = (
             self._anchor_ns,
             dict(self._anchor_states),
+            dict(self._anchor_filters),
             {key: list(value) for key, value in self._commands.items()},
             self._trajectories,
             self._trailing,
@@ -172,6 +178,7 @@ class LiveSensor:
             (
                 self._anchor_ns,
                 self._anchor_states,
+                self._anchor_filters,
                 self._commands,
                 self._trajectories,
                 self._trailing,
@@ -263,6 +270,7 @@ class LiveSensor:
         states = {axis: self._trajectories[axis].state_at(self._last_ns) for axis in AXES}
         self._anchor_ns = self._last_ns
         self._anchor_states = states
+        self._anchor_filters = self._filter_states(self._trajectories)
         self._trim()
         self.axes = dict(axes)
         self.hold = hold
@@ -276,12 +284,14 @@ class LiveSensor:
         t_ns = max(t_ns, self._last_ns)
         self._last_ns = t_ns
         self._now_ns = max(self._now_ns, t_ns)
-        x, v, stop = [], [], []
+        x, v, y, stop = [], [], [], []
         before = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         for axis in AXES:
             trajectory = self._trajectories[axis]
             known = len(trajectory.contacts)
             state = trajectory.state_at(t_ns)
+            if trajectory.observer is not None:
+                y.append(trajectory.observer.output(t_ns, state.x_m))
             for event in trajectory.contacts[known:]:
                 self.counters.per_axis_contacts[axis] += 1
                 self.counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
@@ -291,7 +301,8 @@ class LiveSensor:
         after = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         self._at_stop = tuple(stop)
         self.counters.contacts += after - before
-        displacement, capacitance, reading = self.readout.sample(t_ns, (x[0], x[1], x[2]))
+        front = (y[0], y[1], y[2]) if y else None
+        displacement, capacitance, reading = self.readout.sample(t_ns, (x[0], x[1], x[2]), front)
         return Sample(
             t_ns,
             displacement,
@@ -309,6 +320,7 @@ class LiveSensor:
         if target_ns <= self._anchor_ns:
             return
         self._anchor_states = {axis: self._trailing[axis].state_at(target_ns) for axis in AXES}
+        self._anchor_filters = self._filter_states(self._trailing)
         self._anchor_ns = target_ns
         self._trim()
 
@@ -335,7 +347,9 @@ class LiveSensor:
             axis: self.axes[axis].with_bias(segments[axis], self._anchor_ns) for axis in AXES
         }
         # Two walkers over the same input: one follows the samples, one trails at the anchor
-        # (where late commands may still land) so that moving the anchor costs one step.
+        # (where late commands may still land) so that moving the anchor costs one step. A
+        # readout filter rides on both: its state at the anchor restarts the next rebuild.
+        front = self.readout.settings.front
         self._trajectories, self._trailing = (
             {
                 axis: AxisTrajectory(
@@ -344,11 +358,34 @@ class LiveSensor:
                     segments[axis],
                     self._anchor_ns,
                     self._anchor_states[axis],
+                    observer=(
+                        FilterObserver(
+                            self.axes[axis].oscillator,
+                            front,
+                            self._anchor_filters[axis],
+                            self._anchor_ns,
+                        )
+                        if front.order
+                        else None
+                    ),
                 )
                 for axis in AXES
             }
             for _ in range(2)
         )
+        if front.dumps:  # the running mean restarts at the last sample, not at the anchor
+            for walker in self._trajectories.values():
+                state = walker.state_at(self._last_ns)
+                assert walker.observer is not None
+                walker.observer.output(self._last_ns, state.x_m)
+
+    @staticmethod
+    def _filter_states(walkers: dict[str, AxisTrajectory]) -> dict[str, tuple[float, ...]]:
+        """The readout filter state each walker carries (empty without a filter)."""
+        return {
+            axis: () if walker.observer is None else walker.observer.state
+            for axis, walker in walkers.items()
+        }
 
 
 def seconds_to_ns(seconds: float) -> int:

@@ -16,6 +16,7 @@ from . import electrostatics, gas, geometry
 from .constants import AXES, BOLTZMANN_J_PER_K, EPSILON_0_F_PER_M
 from .dynamics import FloatArray, Oscillator
 from .errors import ParameterError
+from .filters import FilterObserver, FrontEnd
 from .inputs import InputSegments
 from .params import SensorParams
 from .trajectory import AxisState, Stops
@@ -109,6 +110,13 @@ class AxisModel:
         if self.operating_point.pulled_in:
             return AxisState(self.stop_m, 0.0, 1)
         return AxisState(self.operating_point.displacement_m, 0.0)
+
+    def front_end_observer(self, front: FrontEnd, start_ns: int) -> FilterObserver | None:
+        """A readout filter at rest on :attr:`rest_state` at ``start_ns`` (None: no filter)."""
+        if not front.order:
+            return None
+        state = front.rest_state(self.rest_state.x_m)
+        return FilterObserver(self.oscillator, front, state, start_ns)
 
     def with_bias(self, segments: InputSegments, start_ns: int) -> InputSegments:
         """``segments`` plus the constant electrostatic force from ``start_ns`` on [N]."""

@@ -3,17 +3,20 @@
 The gas or the structure that damps the mass also shakes it (fluctuation-dissipation): a
 white force of one-sided density ``S_F = 4 kB T b`` [N^2/Hz]. Driven by it, the state
 ``s = (x, v)`` of ``m x'' + b x' + k x = F`` is a stationary Gauss-Markov process with the
-equipartition covariance ``P = diag(kB T / k, kB T / m)``. Over any interval ``tau`` it moves
-exactly as
+equipartition covariance ``P = diag(kB T / k, kB T / m)``; with a readout filter
+(:mod:`mems_accel.filters`) the filter states join it, ``s = (x, v, y...)``. Over any
+interval ``tau`` the state moves exactly as
 
-    s(t + tau) = Phi(tau) s(t) + w,   w ~ N(0, Q(tau)),   Q(tau) = P - Phi(tau) P Phi(tau)^T,
+    s(t + tau) = Phi(tau) s(t) + w,   w ~ N(0, Q(tau)),   Q(tau) = int_0^tau Phi G W G^T Phi^T,
 
-with ``Phi`` the oscillator's free transition (:func:`mems_accel.dynamics.discretize`). So the
-samples have the continuous process's statistics whatever the stamps are: the variance is
-``kB T / k`` at 1 kHz and at 1 MHz, and the PSD of ``x`` is ``S_F / |k - m w^2 + j b w|^2``.
-Because the model is linear, the noise adds to the deterministic response (superposition).
-With ``b = 0`` there is no coupling to the bath: the mass keeps the thermal amplitude it was
-drawn with at the start (``Q = 0``), as an undamped mode in equilibrium does.
+``Phi = expm(A tau)``, ``W = 2 kB T b`` (two-sided), ``G = (0, 1/m, 0...)``. ``Q`` is computed
+by Van Loan's exponential over a short ``tau / 2^N`` and doubled N times,
+``Q(2 tau) = Q(tau) + Phi(tau) Q(tau) Phi(tau)^T`` (sums of covariances: no cancellation, for
+any damping). So the samples have the continuous process's statistics whatever the stamps
+are: the variance of ``x`` is ``kB T / k`` at 1 kHz and at 1 MHz, its PSD is
+``S_F / |k - m w^2 + j b w|^2``. The model is linear, so the noise adds to the deterministic
+response. With ``b = 0`` there is no coupling to the bath: the mass keeps the thermal
+amplitude it was drawn with at the start (``Q = 0``), as an undamped mode in equilibrium does.
 """
 
 from __future__ import annotations
@@ -21,19 +24,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import expm, solve_continuous_lyapunov
 
 from .constants import BOLTZMANN_J_PER_K
-from .dynamics import Oscillator, discretize
+from .dynamics import NS_PER_S, FloatArray, Oscillator
+from .filters import FrontEnd
 
-Matrix2 = tuple[float, float, float, float]
 _BLOCK = 4096
+_CACHE = 64
 
 
 class Normals:
     """Standard normal draws from a seeded generator, handed out one at a time.
 
     Drawn in blocks: the sequence is the same whatever the block size, so a live node that
-    takes two per sample and an offline replay that takes thousands see the same numbers.
+    takes a few per sample and an offline replay that takes thousands see the same numbers.
     """
 
     def __init__(self, seed: np.random.SeedSequence) -> None:
@@ -51,35 +56,61 @@ class Normals:
         return value
 
 
-def transition(osc: Oscillator, temperature_k: float, step_ns: int) -> tuple[Matrix2, Matrix2]:
-    """``Phi`` and a lower Cholesky factor ``L`` of ``Q`` over ``step_ns``, row-major.
+def noise_system(
+    osc: Oscillator, temperature_k: float, front: FrontEnd
+) -> tuple[FloatArray, FloatArray]:
+    """``(A, G W G^T)`` of the joint state ``(x, v, y...)`` driven by the thermal force."""
+    a_f, b_f = front.system()
+    n = front.order
+    a = np.zeros((2 + n, 2 + n))
+    k, m, b = osc.stiffness_n_per_m, osc.mass_kg, osc.damping_n_s_per_m
+    a[0, 1] = 1.0
+    a[1, 0], a[1, 1] = -k / m, -b / m
+    a[2:, 0] = b_f
+    a[2:, 2:] = a_f
+    drive = np.zeros_like(a)
+    drive[1, 1] = 2.0 * BOLTZMANN_J_PER_K * temperature_k * b / m**2
+    return a, drive
 
-    ``Q = P - Phi P Phi^T``; its tiny negative rounding (b = 0 keeps P exactly) is clipped.
-    """
-    phi = discretize(osc, step_ns).state_matrix
-    if osc.damping_n_s_per_m == 0.0:
-        return (float(phi[0, 0]), float(phi[0, 1]), float(phi[1, 0]), float(phi[1, 1])), (
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        )
-    kt = BOLTZMANN_J_PER_K * temperature_k
-    p = np.diag([kt / osc.stiffness_n_per_m, kt / osc.mass_kg])
-    q = p - phi @ p @ phi.T
-    l11 = math.sqrt(max(float(q[0, 0]), 0.0))
-    l21 = float(q[1, 0]) / l11 if l11 > 0.0 else 0.0
-    l22 = math.sqrt(max(float(q[1, 1]) - l21 * l21, 0.0))
-    return (float(phi[0, 0]), float(phi[0, 1]), float(phi[1, 0]), float(phi[1, 1])), (
-        l11,
-        0.0,
-        l21,
-        l22,
-    )
+
+def transition(
+    osc: Oscillator, temperature_k: float, step_ns: int, front: FrontEnd | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """``Phi(tau)`` and ``Q(tau)`` of the joint noise state over ``step_ns`` (see module)."""
+    a, drive = noise_system(osc, temperature_k, front or FrontEnd())
+    tau = step_ns / NS_PER_S
+    phi = expm(a * tau)
+    if not drive.any():
+        return phi, np.zeros_like(a)
+    size = a.shape[0]
+    norm = float(np.abs(a).sum(axis=0).max()) * tau
+    halvings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    short = tau / 2**halvings
+    van_loan = expm(np.block([[-a, drive], [np.zeros_like(a), a.T]]) * short)
+    step = van_loan[size:, size:].T
+    q = step @ van_loan[:size, size:]
+    for _ in range(halvings):
+        q = q + step @ q @ step.T
+        step = step @ step
+    return phi, 0.5 * (q + q.T)
+
+
+def _factor(covariance: FloatArray) -> FloatArray:
+    """A square root ``L`` with ``L L^T = covariance`` (positive semi-definite, rounded)."""
+    try:
+        return np.asarray(np.linalg.cholesky(covariance), dtype=np.float64)
+    except np.linalg.LinAlgError:
+        values, vectors = np.linalg.eigh(covariance)
+        return np.asarray(vectors * np.sqrt(np.clip(values, 0.0, None)), dtype=np.float64)
+
+
+def white_sigma(density_per_rthz: float, rate_hz: float) -> float:
+    """RMS of white noise of one-sided density ``rho`` sampled at ``f_s``: ``rho sqrt(f_s/2)``."""
+    return density_per_rthz * math.sqrt(rate_hz / 2.0)
 
 
 class ThermalNoise:
-    """The Brownian state of one axis, advanced exactly from stamp to stamp.
+    """The Brownian state of one axis (and its readout filter), advanced from stamp to stamp.
 
     Parameters
     ----------
@@ -90,50 +121,122 @@ class ThermalNoise:
     seed
         The axis's own seed sequence; the first draw is the equilibrium state at the first
         stamp asked.
+    front
+        The readout front end the noise also goes through (none by default).
     """
 
-    def __init__(self, osc: Oscillator, temperature_k: float, seed: np.random.SeedSequence):
+    def __init__(
+        self,
+        osc: Oscillator,
+        temperature_k: float,
+        seed: np.random.SeedSequence,
+        front: FrontEnd | None = None,
+    ) -> None:
         self._normals = Normals(seed)
+        self.front = front or FrontEnd()
         self._last_ns: int | None = None
-        self._x = self._v = 0.0
+        self._state: list[float] = []
         self.retune(osc, temperature_k)
 
     def retune(self, osc: Oscillator, temperature_k: float) -> None:
         """Continue from the current state with another oscillator or temperature."""
         self.osc = osc
         self.temperature_k = temperature_k
-        self._steps: dict[int, tuple[Matrix2, Matrix2]] = {}
+        self._steps: dict[int, tuple[list[list[float]], list[list[float]]]] = {}
 
     @property
     def displacement_variance_m2(self) -> float:
         """``kB T / k`` [m^2]: the stationary variance of the noise displacement."""
         return BOLTZMANN_J_PER_K * self.temperature_k / self.osc.stiffness_n_per_m
 
-    def at(self, stamp_ns: int) -> float:
-        """The noise displacement at ``stamp_ns`` [m] (stamps must not go back)."""
+    def output_variance_m2(self, rate_hz: float) -> float:
+        """The stationary variance of the front end's output of the noise [m^2]."""
+        if self.front.order == 0 or self.osc.damping_n_s_per_m == 0.0:
+            return self.displacement_variance_m2
+        if self.front.dumps:
+            phi, q = transition(
+                self.osc, self.temperature_k, round(NS_PER_S / rate_hz), self.front
+            )
+            p = self._equipartition()
+            start = np.zeros((3, 3))
+            start[:2, :2] = p
+            integral = (phi @ start @ phi.T + q)[2, 2]
+            return float(integral) * (rate_hz**2)
+        return float(self._stationary()[2, 2])
+
+    def _equipartition(self) -> FloatArray:
+        kt = BOLTZMANN_J_PER_K * self.temperature_k
+        return np.diag([kt / self.osc.stiffness_n_per_m, kt / self.osc.mass_kg])
+
+    def _stationary(self) -> FloatArray:
+        """The joint stationary covariance: ``A P + P A^T + G W G^T = 0``, solved balanced."""
+        a, drive = noise_system(self.osc, self.temperature_k, self.front)
+        wn = self.osc.natural_frequency_rad_per_s
+        wc = 2.0 * math.pi * self.front.cutoff_hz
+        scales = [1.0, 1.0 / wn, 1.0, 1.0 / wc][: a.shape[0]]  # (x, v/w_n, y, y'/w_c)
+        d = np.diag(scales)
+        inverse = np.diag([1.0 / value for value in scales])
+        solved = solve_continuous_lyapunov(d @ a @ inverse, -(d @ drive @ d))
+        covariance = np.asarray(inverse @ solved @ inverse, dtype=np.float64)
+        covariance[:2, :2] = self._equipartition()
+        return np.asarray(0.5 * (covariance + covariance.T), dtype=np.float64)
+
+    def _initial(self) -> list[float]:
+        n = self.front.order
+        if n == 0 or self.front.dumps or self.osc.damping_n_s_per_m == 0.0:
+            covariance = np.zeros((2 + n, 2 + n))
+            covariance[:2, :2] = self._equipartition()
+        else:
+            covariance = self._stationary()
+        draws = np.array([self._normals.draw() for _ in range(2 + n)])
+        return [float(value) for value in _factor(covariance) @ draws]
+
+    def at(self, stamp_ns: int) -> tuple[float, float]:
+        """The noise displacement and the front end's output of it at ``stamp_ns`` [m].
+
+        Stamps must not go back; with integrate-and-dump the output is the mean since the
+        previous stamp.
+        """
         if self._last_ns is None:
-            kt = BOLTZMANN_J_PER_K * self.temperature_k
-            self._x = math.sqrt(kt / self.osc.stiffness_n_per_m) * self._normals.draw()
-            self._v = math.sqrt(kt / self.osc.mass_kg) * self._normals.draw()
+            self._state = self._initial()
             self._last_ns = stamp_ns
-            return self._x
+            return self._state[0], self._output(0)
         step = stamp_ns - self._last_ns
         if step <= 0:
-            return self._x
+            return self._state[0], self._output(0)
         known = self._steps.get(step)
         if known is None:
-            if len(self._steps) > 64:
+            if len(self._steps) >= _CACHE:
                 self._steps.clear()
-            known = self._steps[step] = transition(self.osc, self.temperature_k, step)
-        (a, b, c, d), (l11, _, l21, l22) = known
-        e1, e2 = self._normals.draw(), self._normals.draw()
-        x, v = self._x, self._v
-        self._x = a * x + b * v + l11 * e1
-        self._v = c * x + d * v + l21 * e1 + l22 * e2
+            phi, q = transition(self.osc, self.temperature_k, step, self.front)
+            known = self._steps[step] = (phi.tolist(), _factor(q).tolist())
+        phi_rows, factor_rows = known
+        state = self._state
+        draw = self._normals.draw
+        if len(state) == 2:  # no filter: the hot path, written out
+            (a, b), (c, d) = phi_rows
+            (l11, l12), (l21, l22) = factor_rows
+            e1, e2 = draw(), draw()
+            x, v = state
+            self._state = [
+                a * x + b * v + l11 * e1 + l12 * e2,
+                c * x + d * v + l21 * e1 + l22 * e2,
+            ]
+        else:
+            if self.front.dumps:
+                state[2] = 0.0  # the integral restarts at the previous sample
+            draws = [draw() for _ in state]
+            self._state = [
+                sum(p * s for p, s in zip(row, state, strict=True))
+                + sum(f * e for f, e in zip(frow, draws, strict=True))
+                for row, frow in zip(phi_rows, factor_rows, strict=True)
+            ]
         self._last_ns = stamp_ns
-        return self._x
+        return self._state[0], self._output(step)
 
-
-def white_sigma(density_per_rthz: float, rate_hz: float) -> float:
-    """RMS of white noise of one-sided density ``rho`` sampled at ``f_s``: ``rho sqrt(f_s/2)``."""
-    return density_per_rthz * math.sqrt(rate_hz / 2.0)
+    def _output(self, step_ns: int) -> float:
+        if self.front.order == 0:
+            return self._state[0]
+        if self.front.dumps:
+            return self._state[2] / (step_ns / NS_PER_S) if step_ns else self._state[0]
+        return self._state[2]

@@ -29,6 +29,8 @@ Value = float | int | str | bool
 InputHold = Literal['zoh', 'foh']
 #: Where the damping comes from.
 DampingModel = Literal['direct', 'squeeze_film']
+#: The readout front end (see mems_accel.filters).
+ReadoutFilter = Literal['none', 'lowpass1', 'lowpass2', 'integrate_dump']
 
 #: The node name: the key of the YAML parameter file.
 NODE_NAME: Final = 'mems_accel'
@@ -323,6 +325,23 @@ _DEVICE: Final = (
         'with exact discrete statistics at every output stamp',
     ),
     ParamSpec(
+        name='readout_filter',
+        default='none',
+        unit='',
+        choices=('none', 'lowpass1', 'lowpass2', 'integrate_dump'),
+        description='front end before the ADC: none (the paper: order-zero, ringing aliases), '
+        'a first- or second-order (Butterworth) low-pass at readout_cutoff_hz, or the mean '
+        'over each sample period',
+    ),
+    ParamSpec(
+        name='readout_cutoff_hz',
+        default=400.0,
+        unit='Hz',
+        minimum=0.01,
+        maximum=1.0e7,
+        description='cutoff of the lowpass1 / lowpass2 front end',
+    ),
+    ParamSpec(
         name='readout_noise_mps2_per_rthz',
         default=0.0,
         unit='m/s^2/sqrt(Hz)',
@@ -600,6 +619,8 @@ class SensorParams:
     temperature_k: float = 300.0
     sense_voltage_v: float = 0.0
     brownian_noise: bool = False
+    readout_filter: ReadoutFilter = 'none'
+    readout_cutoff_hz: float = 400.0
     readout_noise_mps2_per_rthz: float = 0.0
     readout_bias_mps2: float = 0.0
     adc_bits: int = 0

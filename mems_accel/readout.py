@@ -5,13 +5,15 @@ Per axis and output stamp:
 1. ``x = x_mech + x_brownian`` (:mod:`mems_accel.noise`), kept within the stops; on a stop the
    mass is pinned and the noise does not move it;
 2. ``C = eps0 A / (d0 - x)``;
-3. the Imu reading ``w_n^2 (x - x_op) + bias + n``, ``n`` white of density ``rho`` over the
+3. the front end (:mod:`mems_accel.filters`): ``y = x`` at the sampling instant (the paper's
+   order-zero divider), or ``x`` through a low-pass filter or averaged over the period; the
+   mechanical part comes exactly from the trajectory walker, the noise part from the joint
+   noise process;
+4. the Imu reading ``w_n^2 (y - x_op) + bias + n``, ``n`` white of density ``rho`` over the
    output Nyquist band (``sigma = rho sqrt(f_s / 2)``);
-4. the ADC: clipped to ``+-full_scale`` and, with ``bits``, rounded to the step
+5. the ADC: clipped to ``+-full_scale`` and, with ``bits``, rounded to the step
    ``2 full_scale / 2^bits`` (codes ``-2^(bits-1)`` to ``2^(bits-1) - 1``).
 
-The front end is the paper's order-zero floating-gate divider: the reading is the
-displacement at the sampling instant, with no filter (ringing above Nyquist aliases).
 Everything is off in the paper's configuration, where this is just ``C(x)`` and ``(k/m) x``.
 The live node (:meth:`Readout.sample`) and the offline paths (:meth:`Readout.block`) use the
 same arithmetic and the same seeded streams, so they publish the same numbers.
@@ -20,12 +22,13 @@ same arithmetic and the same seeded streams, so they publish the same numbers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .constants import AXES
 from .dynamics import FloatArray
+from .filters import FrontEnd
 from .inputs import IntArray
 from .model import AxisModel
 from .noise import Normals, ThermalNoise, white_sigma
@@ -44,6 +47,7 @@ class ReadoutSettings:
     adc_bits: int = 0
     full_scale_mps2: float = 0.0
     seed: int = 0
+    front: FrontEnd = field(default_factory=FrontEnd)
 
     @classmethod
     def of(cls, params: SensorParams) -> ReadoutSettings:
@@ -55,6 +59,7 @@ class ReadoutSettings:
             adc_bits=params.adc_bits,
             full_scale_mps2=params.adc_full_scale_mps2,
             seed=params.noise_seed,
+            front=FrontEnd(params.readout_filter, params.readout_cutoff_hz),
         )
 
     @property
@@ -97,7 +102,9 @@ class Readout:
         seeds = np.random.SeedSequence(settings.seed).spawn(2 * len(AXES))
         self._brownian = (
             [
-                ThermalNoise(axes[axis].oscillator, axes[axis].temperature_k, seeds[i])
+                ThermalNoise(
+                    axes[axis].oscillator, axes[axis].temperature_k, seeds[i], settings.front
+                )
                 for i, axis in enumerate(AXES)
             ]
             if settings.brownian
@@ -124,8 +131,9 @@ class Readout:
     def covariance(self) -> tuple[float, ...]:
         """The Imu ``linear_acceleration_covariance`` of the active noise [(m/s^2)^2].
 
-        Diagonal: ``w_n^4 kB T / k`` (Brownian), ``sigma^2`` (electronics) and ``q^2 / 12``
-        (quantisation) per axis. All zero (REP 145: unknown) when no noise is modelled.
+        Diagonal: ``w_n^4`` times the Brownian variance at the front end's output (``kB T / k``
+        without a filter), ``sigma^2`` (electronics) and ``q^2 / 12`` (quantisation) per axis.
+        All zero (REP 145: unknown) when no noise is modelled.
         """
         values = [0.0] * 9
         step = self.settings.step_mps2
@@ -133,45 +141,64 @@ class Readout:
             variance = self._sigma**2 + step**2 / 12.0
             if self._brownian is not None:
                 gain = 1.0 / model.sensitivity_m_per_mps2
-                variance += gain**2 * self._brownian[i].displacement_variance_m2
+                variance += gain**2 * self._brownian[i].output_variance_m2(self.rate_hz)
             values[4 * i] = variance
         return tuple(values)
 
-    def sample(self, stamp_ns: int, displacement_m: Triple) -> tuple[Triple, Triple, Triple]:
-        """Displacement [m], capacitance [F] and reading [m/s^2] at one stamp (live path)."""
-        x = [self._with_noise(i, stamp_ns, value) for i, value in enumerate(displacement_m)]
+    def sample(
+        self, stamp_ns: int, displacement_m: Triple, front_m: Triple | None = None
+    ) -> tuple[Triple, Triple, Triple]:
+        """Displacement [m], capacitance [F] and reading [m/s^2] at one stamp (live path).
+
+        ``front_m``: the front end's output of the noise-free motion (None: no filter).
+        """
+        x, y = [], []
+        for i, value in enumerate(displacement_m):
+            filtered = value if front_m is None else front_m[i]
+            total, out = self._with_noise(i, stamp_ns, value, filtered)
+            x.append(total)
+            y.append(out)
         c = [model.capacitance_f(value) for model, value in zip(self._models, x, strict=True)]
-        a = [self._reading(i, value) for i, value in enumerate(x)]
+        a = [self._reading(i, value) for i, value in enumerate(y)]
         return (x[0], x[1], x[2]), (c[0], c[1], c[2]), (a[0], a[1], a[2])
 
-    def block(self, stamps_ns: IntArray, displacement_m: FloatArray) -> Readings:
+    def block(
+        self,
+        stamps_ns: IntArray,
+        displacement_m: FloatArray,
+        front_m: FloatArray | None = None,
+    ) -> Readings:
         """:meth:`sample` over many stamps (in time order) at once (offline paths)."""
         x = np.array(displacement_m, dtype=np.float64)
+        y = x.copy() if front_m is None else np.array(front_m, dtype=np.float64)
         stamps = stamps_ns.tolist()
         if self._brownian is not None:
             for i in range(len(AXES)):
-                column = x[:, i].tolist()
-                x[:, i] = [
-                    self._with_noise(i, t, value) for t, value in zip(stamps, column, strict=True)
-                ]
+                rows = zip(stamps, x[:, i].tolist(), y[:, i].tolist(), strict=True)
+                pairs = [self._with_noise(i, t, value, out) for t, value, out in rows]
+                x[:, i] = [pair[0] for pair in pairs]
+                y[:, i] = [pair[1] for pair in pairs]
         c = np.empty_like(x)
         a = np.empty_like(x)
         for i, model in enumerate(self._models):
             c[:, i] = model.capacitance_f(x[:, i])
             if self._white is None and not self.settings.full_scale_mps2:
-                a[:, i] = model.reading_mps2(x[:, i]) + self.settings.bias_mps2
+                a[:, i] = model.reading_mps2(y[:, i]) + self.settings.bias_mps2
             else:
-                a[:, i] = [self._reading(i, value) for value in x[:, i].tolist()]
+                a[:, i] = [self._reading(i, value) for value in y[:, i].tolist()]
         return Readings(x, c, a)
 
-    def _with_noise(self, axis: int, stamp_ns: int, mechanical_m: float) -> float:
+    def _with_noise(
+        self, axis: int, stamp_ns: int, mechanical_m: float, front_m: float
+    ) -> tuple[float, float]:
+        """Displacement and front-end output with the Brownian part added."""
         if self._brownian is None:
-            return mechanical_m
-        noise = self._brownian[axis].at(stamp_ns)
+            return mechanical_m, front_m
+        noise, front_noise = self._brownian[axis].at(stamp_ns)
         travel = self._models[axis].stop_m
-        if abs(mechanical_m) >= travel:
-            return mechanical_m
-        return min(max(mechanical_m + noise, -travel), travel)
+        if abs(mechanical_m) >= travel:  # pinned on a stop at this instant
+            return mechanical_m, front_m
+        return min(max(mechanical_m + noise, -travel), travel), front_m + front_noise
 
     def _reading(self, axis: int, displacement_m: float) -> float:
         value = self._models[axis].reading_mps2(displacement_m) + self.settings.bias_mps2

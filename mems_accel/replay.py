@@ -39,7 +39,7 @@ from .ros.messages import (
     read_command,
     split_payloads,
 )
-from .sensor import Commands, Sensor
+from .sensor import Commands, Sensor, front_end
 from .simulate import PreparedAxis
 
 CHUNK: Final = 65_536
@@ -200,7 +200,7 @@ def _write_outputs(
     frame_id: str,
 ) -> None:
     x = np.column_stack([prepared[axis].evaluate(stamps)[0] for axis in AXES])
-    out = readout.block(stamps, x)
+    out = readout.block(stamps, x, front_end(prepared, stamps))
     payloads = output_payloads(
         stamps,
         frame_id,

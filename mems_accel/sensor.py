@@ -130,6 +130,7 @@ class Sensor:
         (:attr:`AxisModel.rest_state`, :meth:`AxisModel.with_bias`).
         """
         segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
+        front = ReadoutSettings.of(self.params).front
         return {
             axis: PreparedAxis(
                 model.oscillator,
@@ -138,6 +139,7 @@ class Sensor:
                 start_ns=start_ns,
                 end_ns=end_ns,
                 state=model.rest_state,
+                observer=model.front_end_observer(front, start_ns),
             )
             for axis, model in self.axes.items()
         }
@@ -185,7 +187,7 @@ class Sensor:
             x[:, column], v[:, column] = prepared[axis].evaluate(stamps)
         spacing = np.diff(stamps)
         rate = NS_PER_S / float(np.median(spacing)) if spacing.size and spacing.any() else 1.0e3
-        readings = self.readout(rate_hz=rate).block(stamps, x)
+        readings = self.readout(rate_hz=rate).block(stamps, x, front_end(prepared, stamps))
         return SimulationResult(
             stamps_ns=stamps,
             displacement_m=readings.displacement_m,
@@ -194,3 +196,10 @@ class Sensor:
             acceleration_mps2=readings.acceleration_mps2,
             contacts={axis: prepared[axis].contacts for axis in AXES},
         )
+
+
+def front_end(prepared: dict[str, PreparedAxis], stamps_ns: IntArray) -> FloatArray | None:
+    """The readout filter's output of every axis at the stamps (None without a filter)."""
+    if not all(axis.has_front_end for axis in prepared.values()):
+        return None
+    return np.column_stack([prepared[axis].front_end(stamps_ns) for axis in AXES])

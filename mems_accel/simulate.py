@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate
 from .errors import CommandError
+from .filters import FilterObserver
 from .inputs import InputSegments, IntArray
 from .trajectory import AxisState, AxisTrajectory, ContactEvent, Stops, contact_bound
 
@@ -136,6 +137,9 @@ class PreparedAxis:
     start_ns, end_ns
         The proof mass is in ``state`` at ``start_ns`` (at rest at 0 by default); stamps up
         to ``end_ns`` are evaluated.
+    observer
+        A readout filter (:mod:`mems_accel.filters`): :meth:`front_end` then gives its output,
+        from a walker that carries the filter over every piece of the motion.
     """
 
     def __init__(
@@ -147,9 +151,15 @@ class PreparedAxis:
         start_ns: int,
         end_ns: int,
         state: AxisState | None = None,
+        observer: FilterObserver | None = None,
     ) -> None:
         self.osc = osc
         stops = Stops.of(stops)
+        self._follower = (
+            None
+            if observer is None
+            else AxisTrajectory(osc, stops, segments, start_ns, state, observer=observer)
+        )
         self.gap_m = gap_m = stops.travel_m
         self.start_ns = start_ns
         state = state or AxisState(0.0, 0.0)
@@ -185,6 +195,31 @@ class PreparedAxis:
         )
         self._pieces = (base, offset, fields)
         self.contacts = tuple(trajectory.contacts)
+
+    @property
+    def has_front_end(self) -> bool:
+        """Whether a readout filter rides along (:meth:`front_end`)."""
+        return self._follower is not None
+
+    def front_end(self, stamps_ns: IntArray | ArrayLike) -> FloatArray:
+        """The readout filter's output [m] at ``stamps_ns``: in time order, chunk after chunk.
+
+        Raises
+        ------
+        CommandError
+            No observer was given, or a stamp goes back in time.
+        """
+        walker = self._follower
+        if walker is None or walker.observer is None:
+            raise CommandError('this axis was prepared without a readout filter')
+        observer = walker.observer
+        out = []
+        for t in np.asarray(stamps_ns, dtype=np.int64).tolist():
+            if t < walker.last_ns:
+                raise CommandError(f'stamp {t} ns goes back before {walker.last_ns} ns')
+            state = walker.state_at(t)
+            out.append(observer.output(t, state.x_m))
+        return np.array(out)
 
     def evaluate(self, stamps_ns: IntArray | ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Displacement [m] and velocity [m/s] at ``stamps_ns`` [int ns]."""

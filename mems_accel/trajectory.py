@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate, propagate_scalar
+from .filters import FilterObserver
 from .inputs import InputSegments
 
 Real = float | FloatArray
@@ -144,6 +145,9 @@ class AxisTrajectory:
         The state at ``start_ns`` (at rest, free, by default).
     record
         Keep every piece (for vectorized evaluation of many samples afterwards).
+    observer
+        A readout filter (:class:`~mems_accel.filters.FilterObserver`) fed with every stretch
+        of the motion the walker passes, up to the last instant asked.
 
     At a stop the proof mass rebounds with ``restitution`` times its impact speed, unless the
     rebound would be slower than ``sticking_speed_m_per_s`` (always so with restitution 0):
@@ -159,8 +163,14 @@ class AxisTrajectory:
         state: AxisState | None = None,
         *,
         record: bool = False,
+        observer: FilterObserver | None = None,
     ) -> None:
         self.osc = osc
+        self.observer = observer
+        self._piece: Piece
+        self._started = False
+        self.last_ns = start_ns  # the latest instant asked
+        self._fed_s = 0.0  # tau of the current piece up to which the observer has it
         stops = Stops.of(stops)
         self.gap_m = stops.travel_m
         self.restitution = stops.restitution
@@ -176,6 +186,12 @@ class AxisTrajectory:
     # -- the current piece ------------------------------------------------------------------
 
     def _start(self, piece: Piece) -> None:
+        if self._started and self.observer is not None:
+            old = self._piece
+            end = (piece.base_ns - old.base_ns) / NS_PER_S + piece.offset_s - old.offset_s
+            self._feed(old, end)
+        self._started = True
+        self._fed_s = 0.0
         x = piece.state.x_m
         if piece.state.stop == 0 and abs(x) > self.gap_m * (1.0 + CONTACT_TOLERANCE):
             side = 1 if x > 0 else -1  # started beyond a stop: it is at the stop
@@ -193,6 +209,24 @@ class AxisTrajectory:
 
     def _tau(self, t_ns: int) -> float:
         return (t_ns - self._piece.base_ns) / NS_PER_S - self._piece.offset_s
+
+    def _feed(self, piece: Piece, tau_end: float) -> None:
+        """Give the observer the current piece from where it stopped to ``tau_end``."""
+        assert self.observer is not None
+        tau_a = self._fed_s
+        if tau_end <= tau_a:
+            return
+        state = piece.state
+        if state.stop:
+            x, v = state.stop * self.gap_m, 0.0
+        elif tau_a:
+            x, v = self._x(piece, tau_a)
+        else:
+            x, v = state.x_m, state.v_m_per_s
+        force = piece.force_n + piece.slope_n_per_s * tau_a
+        pinned = state.stop != 0
+        self.observer.advance(x, v, force, piece.slope_n_per_s, tau_end - tau_a, pinned=pinned)
+        self._fed_s = tau_end
 
     def _evaluate(self, tau: float) -> AxisState:
         piece = self._piece
@@ -363,4 +397,8 @@ class AxisTrajectory:
             self._next += 1
             self._start(Piece(boundary, 0.0, state, force, slope))
         self._run_until(t_ns)
-        return self._evaluate(self._tau(t_ns))
+        self.last_ns = max(self.last_ns, t_ns)
+        tau = self._tau(t_ns)
+        if self.observer is not None:
+            self._feed(self._piece, tau)
+        return self._evaluate(tau)

@@ -53,12 +53,23 @@ def test_discrete_covariance_is_van_loans(damping: float, step_ns: int) -> None:
     e = expm(block)
     phi_ref = e[2:, 2:].T
     q_ref = phi_ref @ e[:2, 2:]
-    phi, chol = transition(osc, T, step_ns)
-    np.testing.assert_allclose(np.reshape(phi, (2, 2)), phi_ref, rtol=1e-7, atol=1e-9 * tau)
-    lower = np.reshape(chol, (2, 2))
-    q = lower @ lower.T
+    phi, q = transition(osc, T, step_ns)
+    np.testing.assert_allclose(phi, phi_ref, rtol=1e-7, atol=1e-9 * tau)
     scale = np.sqrt(np.outer(np.diag(q_ref), np.diag(q_ref)))
     np.testing.assert_allclose(q / scale, q_ref / scale, atol=1e-6, equal_nan=False)
+
+
+@pytest.mark.parametrize('damping', [1e-9, 1e-6, 1e-4, 1e-2])
+@pytest.mark.parametrize('step_ns', [1_000, 1_000_000, 100_000_000])
+def test_discrete_covariance_keeps_equipartition(damping: float, step_ns: int) -> None:
+    # A stationary process stays stationary: Q = P - Phi P Phi^T, P = diag(kT/k, kT/m), for
+    # every regime and step (the doubling stays accurate where Van Loan's blocks overflow).
+    osc = Oscillator(stiffness_n_per_m=K, mass_kg=M, damping_n_s_per_m=damping)
+    phi, q = transition(osc, T, step_ns)
+    p = np.diag([KT / K, KT / M])
+    expected = p - phi @ p @ phi.T
+    scale = np.sqrt(np.outer(np.diag(p), np.diag(p)))
+    np.testing.assert_allclose(q / scale, expected / scale, atol=1e-9)
 
 
 def test_variance_is_equipartition_at_any_rate() -> None:
