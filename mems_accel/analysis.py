@@ -46,6 +46,7 @@ class Run:
     force: tuple[IntArray, FloatArray] | None
     contacts: dict[str, int] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    contact_events: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
 
 def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
@@ -81,6 +82,9 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
             notes.append("parameters differ from the bag's: " + ', '.join(differ))
     if stamps.size < 8:
         raise BagError(f'{path}: only {stamps.size} displacement samples: too short to analyze')
+    beyond = _beyond_the_paper(params)
+    if beyond:
+        notes.append('active beyond the paper (closed forms are of the plain model): ' + beyond)
     try:
         log = read_commands(path)
         accel = log.streams.get('accel_cmd')
@@ -98,7 +102,21 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
         force,
         dict(replay_info.get('contacts', {})),
         tuple(notes),
+        dict(replay_info.get('contact_events', {})),
     )
+
+
+def _beyond_the_paper(params: SensorParams) -> str:
+    """The effects switched on that the paper's closed forms do not include, in words."""
+    active = [
+        ('sense voltage', params.sense_voltage_v > 0.0),
+        ('Brownian noise', params.brownian_noise and params.damping_n_s_per_m > 0.0),
+        ('readout filter', params.readout_filter != 'none'),
+        ('readout noise', params.readout_noise_mps2_per_rthz > 0.0),
+        ('readout bias', params.readout_bias_mps2 != 0.0),
+        ('ADC', params.adc_full_scale_mps2 > 0.0),
+    ]
+    return ', '.join(name for name, on in active if on)
 
 
 def _vectors(reader: BagReader, topic: str) -> tuple[IntArray, FloatArray]:
@@ -185,6 +203,18 @@ def spectral_peak_hz(t: FloatArray, y: FloatArray) -> float | None:
     return float((k + shift) / (y.size * dt))
 
 
+def _impacts(run: Run, axis: str) -> dict[str, Any]:
+    """Impact speeds per contact (from the replay's record; unknown for recorded runs)."""
+    events = run.contact_events.get(axis)
+    if events is None:
+        return {'max_impact_speed_m_per_s': None, 'contact_events': None}
+    speeds = [float(event['impact_speed_m_per_s']) for event in events]
+    return {
+        'max_impact_speed_m_per_s': max(speeds, default=None),
+        'contact_events': events[:100],
+    }
+
+
 def analyze_axis(run: Run, column: int) -> dict[str, Value]:
     """The measurements of one axis; keys carry units, None where not measurable."""
     axis = AXES[column]
@@ -199,6 +229,7 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
         'natural_frequency_hz': osc.natural_frequency_hz,
         'damping_ratio': osc.damping_ratio,
         'contacts': run.contacts.get(axis, int(np.count_nonzero(np.abs(x) >= model.stop_m))),
+        **_impacts(run, axis),
     }
     partial: list[str] = list(run.notes)
     if given.kind in ('none', 'other', 'sine') or given.onset_ns is None:

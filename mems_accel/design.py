@@ -8,6 +8,7 @@ import numpy as np
 
 from . import closed_form, gas
 from .constants import AXES, BOLTZMANN_J_PER_K, STANDARD_GRAVITY_MPS2
+from .filters import FrontEnd
 from .model import AxisModel, build_axes, spring_stiffness_n_per_m
 from .params import SensorParams
 from .sensor import Sensor
@@ -15,8 +16,14 @@ from .sensor import Sensor
 Figure = float | int | str | None
 
 
-def axis_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
-    """The design figures of one axis (keys carry units; None where undefined)."""
+def axis_figures(
+    params: SensorParams, model: AxisModel, *, rate_hz: float = 1000.0
+) -> dict[str, Figure]:
+    """The design figures of one axis (keys carry units; None where undefined).
+
+    ``rate_hz``: the output rate, for the integrate-and-dump front end's gain.
+    """
+    front = FrontEnd(params.readout_filter, params.readout_cutoff_hz)
     osc = model.oscillator
     zeta = osc.damping_ratio
     wn = osc.natural_frequency_rad_per_s
@@ -71,6 +78,8 @@ def axis_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
         'rest_capacitance_f': model.rest_capacitance_f,
         'capacitance_sensitivity_f_per_m': model.capacitance_sensitivity_f_per_m,
         'brownian_noise_mps2_per_rthz': model.brownian_noise_mps2_per_rthz,
+        'readout_filter': front.kind,
+        'readout_gain_at_f_n': front.gain(osc.natural_frequency_hz, rate_hz),
         'thermal_displacement_rms_m': math.sqrt(thermal_m2),
         'thermal_reading_rms_mps2': math.sqrt(thermal_m2) / model.sensitivity_m_per_mps2,
     }

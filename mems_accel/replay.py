@@ -41,8 +41,11 @@ from .ros.messages import (
 )
 from .sensor import Commands, Sensor, front_end
 from .simulate import PreparedAxis
+from .trajectory import ContactEvent
 
 CHUNK: Final = 65_536
+#: Contact events kept per axis in the output bag's replay info (the count is always whole).
+MAX_EVENTS: Final = 1000
 
 
 @dataclass(frozen=True)
@@ -164,6 +167,9 @@ def replay(
             'start_ns': log.start_ns,
             'end_ns': log.end_ns,
             'contacts': {a: len(p.contacts) for a, p in prepared.items()},
+            'contact_events': {
+                a: [event_record(e) for e in p.contacts[:MAX_EVENTS]] for a, p in prepared.items()
+            },
         },
     }
     if log.scenario is not None:
@@ -212,6 +218,15 @@ def _write_outputs(
     stamp_list = stamps.tolist()
     for topic, (blob, size) in payloads.items():
         bag.write_many(topic, stamp_list, split_payloads(blob, size))
+
+
+def event_record(event: ContactEvent) -> dict[str, float | int]:
+    """One contact as JSON: when [int ns], which stop (+1 electrode, -1 opposite), how fast."""
+    return {
+        't_ns': event.base_ns + round(event.offset_s * NS_PER_S),
+        'side': event.side,
+        'impact_speed_m_per_s': event.impact_speed_m_per_s,
+    }
 
 
 def terminal_progress(label: str) -> Callable[[float], None] | None:

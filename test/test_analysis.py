@@ -155,3 +155,24 @@ def test_a_1_khz_stream_is_flagged_as_aliased(bags: dict[str, Path], tmp_path: P
     f_n = OSC.natural_frequency_hz
     assert x['aliased_frequency_hz'] == pytest.approx(abs(f_n - 7000.0), rel=1e-12)  # 342 Hz
     assert x['max_error_vs_closed_form_m'] < 1e-9 * x['steady_state_m']  # still exact
+
+
+def test_impact_speed_of_every_contact(tmp_path: Path) -> None:
+    # A 3000 m/s^2 step (above the 1741 m/s^2 that reaches the electrode when undamped) with
+    # bouncing stops: analyze lists each impact with the speed the model found.
+    extra = ['--set', 'contact_restitution=0.6']
+    ok('scenario', 'step', '--out', tmp_path / 'hard', '--duration', '0.03', '--amplitude', 3000)
+    ok('replay', tmp_path / 'hard', '--out', tmp_path / 'out', '--rate', '100000', *extra)
+    (x,) = (axes['x'] for axes in _axes(tmp_path / 'out'))
+    events = x['contact_events']
+    assert x['contacts'] == len(events) >= 2
+    speeds = [event['impact_speed_m_per_s'] for event in events]
+    assert x['max_impact_speed_m_per_s'] == max(speeds)
+    assert all(event['side'] == 1 for event in events)
+    # The first impact by energy balance of the undamped step from rest:
+    # (1/2) m v^2 = F d - (1/2) k d^2 at the stop d, F = m a.
+    model = Sensor.from_values({'contact_restitution': 0.6}).axes['x']
+    k, m, d = model.stiffness_n_per_m, model.proof_mass_kg, model.stop_m
+    v = math.sqrt(2 * (m * 3000.0 * d - 0.5 * k * d * d) / m)
+    assert speeds[0] == pytest.approx(v, rel=1e-9)
+    assert speeds[1] < speeds[0]

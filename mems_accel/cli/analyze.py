@@ -32,6 +32,7 @@ _ROWS = (
     ('rms_error_vs_closed_form_m', 'rms error vs closed form', 'm'),
     ('imu_error_max_mps2', 'Imu reading - command, max', 'm/s^2'),
     ('contacts', 'contacts', ''),
+    ('max_impact_speed_m_per_s', 'fastest impact on a stop', 'm/s'),
     ('partial', 'partial', ''),
 )
 FORMULAS = """Formulas (paper eqs. 14, 18, 19; t from the input's onset, x(0) = x'(0) = 0):

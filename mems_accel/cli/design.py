@@ -40,6 +40,7 @@ _ROWS = (
     ('rest_capacitance_f', 'rest capacitance C0', 'F'),
     ('capacitance_sensitivity_f_per_m', 'dC/dx at rest', 'F/m'),
     ('brownian_noise_mps2_per_rthz', 'Brownian noise', 'm/s^2/rtHz'),
+    ('readout_gain_at_f_n', 'front end |H(f_n)| (at 1 kHz)', ''),
     ('thermal_displacement_rms_m', 'thermal motion rms sqrt(kB T/k)', 'm'),
     ('thermal_reading_rms_mps2', 'thermal reading rms (full band)', 'm/s^2'),
 )
