@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_simulator.py
 	$(BIN)/python bench/bench_replay.py
 	$(BIN)/python bench/bench_node.py
+	$(BIN)/python bench/bench_effects.py
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache .mypy_cache .ruff_cache

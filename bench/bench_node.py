@@ -21,6 +21,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import rclpy
@@ -38,7 +39,14 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICKS
 
 
-def measure(executor_name: str, rate_hz: float, seconds: float, domain: int) -> dict[str, float]:
+def measure(
+    executor_name: str,
+    rate_hz: float,
+    seconds: float,
+    domain: int,
+    extra: Sequence[str] = (),
+) -> dict[str, float]:
+    """One row: the node at ``rate_hz`` (``extra``: more ``NAME:=VALUE`` parameters)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     script = Path(sys.executable).with_name('sensor_node')
@@ -52,6 +60,7 @@ def measure(executor_name: str, rate_hz: float, seconds: float, domain: int) -> 
             f'output_rate_hz:={rate_hz}',
             '-p',
             'max_command_latency_s:=0.5',
+            *(item for name in extra for item in ('-p', name)),
         ],
         env=env,
         stdout=subprocess.DEVNULL,

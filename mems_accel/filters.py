@@ -29,7 +29,10 @@ from .params import ReadoutFilter
 
 FilterKind = ReadoutFilter
 _ORDER: Final[dict[str, int]] = {'none': 0, 'lowpass1': 1, 'lowpass2': 2, 'integrate_dump': 1}
-_CACHE: Final = 256
+_CACHE: Final = 1024
+#: Filter rows of the joint transition by (oscillator, front end, length, on a stop): shared by
+#: every observer, so the walkers a live rebuild creates reuse what earlier ones computed.
+_ROWS: dict[tuple[Oscillator, FrontEnd, float, bool], tuple[tuple[float, ...], ...]] = {}
 
 
 @dataclass(frozen=True)
@@ -119,13 +122,6 @@ class FilterObserver:
         self.front = front
         self.state = state
         self.since_ns = start_ns
-        self._rows: dict[tuple[float, bool], tuple[tuple[float, ...], ...]] = {}
-
-    def copy(self) -> FilterObserver:
-        """An independent observer in the same state (caches shared)."""
-        twin = FilterObserver(self.osc, self.front, self.state, self.since_ns)
-        twin._rows = self._rows
-        return twin
 
     def advance(
         self,
@@ -140,14 +136,14 @@ class FilterObserver:
         """Move the filter over ``tau_s`` of a piece that starts in that state and input."""
         if tau_s <= 0.0:
             return
-        key = (tau_s, pinned)
-        rows = self._rows.get(key)
+        key = (self.osc, self.front, tau_s, pinned)
+        rows = _ROWS.get(key)
         if rows is None:
-            if len(self._rows) >= _CACHE:
-                self._rows.clear()
+            if len(_ROWS) >= _CACHE:
+                _ROWS.clear()
             generator = joint_system(self.osc, self.front, pinned=pinned)
             block = expm(generator * tau_s)[2 : 2 + self.front.order]
-            rows = self._rows[key] = tuple(tuple(row) for row in block.tolist())
+            rows = _ROWS[key] = tuple(tuple(row) for row in block.tolist())
         z = (x_m, v_m_per_s, *self.state, force_n, slope_n_per_s)
         self.state = tuple(sum(c * value for c, value in zip(row, z, strict=True)) for row in rows)
 

@@ -22,6 +22,7 @@ amplitude it was drawn with at the start (``Q = 0``), as an undamped mode in equ
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
@@ -142,7 +143,7 @@ class ThermalNoise:
         """Continue from the current state with another oscillator or temperature."""
         self.osc = osc
         self.temperature_k = temperature_k
-        self._steps: dict[int, tuple[list[list[float]], list[list[float]]]] = {}
+        self._steps: dict[int, tuple[Any, Any]] = {}
 
     @property
     def displacement_variance_m2(self) -> float:
@@ -209,7 +210,11 @@ class ThermalNoise:
             if len(self._steps) >= _CACHE:
                 self._steps.clear()
             phi, q = transition(self.osc, self.temperature_k, step, self.front)
-            known = self._steps[step] = (phi.tolist(), _factor(q).tolist())
+            factor = _factor(q)
+            # Plain lists for the 2-state hot path, arrays for the filtered joint state.
+            known = self._steps[step] = (
+                (phi.tolist(), factor.tolist()) if phi.shape[0] == 2 else (phi, factor)
+            )
         phi_rows, factor_rows = known
         state = self._state
         draw = self._normals.draw
@@ -226,11 +231,8 @@ class ThermalNoise:
             if self.front.dumps:
                 state[2] = 0.0  # the integral restarts at the previous sample
             draws = [draw() for _ in state]
-            self._state = [
-                sum(p * s for p, s in zip(row, state, strict=True))
-                + sum(f * e for f, e in zip(frow, draws, strict=True))
-                for row, frow in zip(phi_rows, factor_rows, strict=True)
-            ]
+            moved = np.dot(phi_rows, state) + np.dot(factor_rows, draws)
+            self._state = moved.tolist()
         self._last_ns = stamp_ns
         return self._state[0], self._output(step)
 

@@ -171,6 +171,7 @@ class AxisTrajectory:
         self._started = False
         self.last_ns = start_ns  # the latest instant asked
         self._fed_s = 0.0  # tau of the current piece up to which the observer has it
+        self._fed_ns: int | None = None  # the same instant when it is a whole nanosecond
         stops = Stops.of(stops)
         self.gap_m = stops.travel_m
         self.restitution = stops.restitution
@@ -189,9 +190,10 @@ class AxisTrajectory:
         if self._started and self.observer is not None:
             old = self._piece
             end = (piece.base_ns - old.base_ns) / NS_PER_S + piece.offset_s - old.offset_s
-            self._feed(old, end)
+            self._feed(old, end, piece.base_ns if piece.offset_s == 0.0 else None)
         self._started = True
         self._fed_s = 0.0
+        self._fed_ns = piece.base_ns if piece.offset_s == 0.0 else None
         x = piece.state.x_m
         if piece.state.stop == 0 and abs(x) > self.gap_m * (1.0 + CONTACT_TOLERANCE):
             side = 1 if x > 0 else -1  # started beyond a stop: it is at the stop
@@ -210,12 +212,20 @@ class AxisTrajectory:
     def _tau(self, t_ns: int) -> float:
         return (t_ns - self._piece.base_ns) / NS_PER_S - self._piece.offset_s
 
-    def _feed(self, piece: Piece, tau_end: float) -> None:
-        """Give the observer the current piece from where it stopped to ``tau_end``."""
+    def _feed(self, piece: Piece, tau_end: float, end_ns: int | None) -> None:
+        """Give the observer the current piece from where it stopped to ``tau_end``.
+
+        Between whole-nanosecond instants the length is taken from their integer difference,
+        so equal sample periods give equal lengths (and reuse one transition).
+        """
         assert self.observer is not None
         tau_a = self._fed_s
         if tau_end <= tau_a:
             return
+        if end_ns is not None and self._fed_ns is not None:
+            length = (end_ns - self._fed_ns) / NS_PER_S
+        else:
+            length = tau_end - tau_a
         state = piece.state
         if state.stop:
             x, v = state.stop * self.gap_m, 0.0
@@ -225,8 +235,9 @@ class AxisTrajectory:
             x, v = state.x_m, state.v_m_per_s
         force = piece.force_n + piece.slope_n_per_s * tau_a
         pinned = state.stop != 0
-        self.observer.advance(x, v, force, piece.slope_n_per_s, tau_end - tau_a, pinned=pinned)
+        self.observer.advance(x, v, force, piece.slope_n_per_s, length, pinned=pinned)
         self._fed_s = tau_end
+        self._fed_ns = end_ns
 
     def _evaluate(self, tau: float) -> AxisState:
         piece = self._piece
@@ -400,5 +411,5 @@ class AxisTrajectory:
         self.last_ns = max(self.last_ns, t_ns)
         tau = self._tau(t_ns)
         if self.observer is not None:
-            self._feed(self._piece, tau)
+            self._feed(self._piece, tau, t_ns)
         return self._evaluate(tau)

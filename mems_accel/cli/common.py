@@ -7,6 +7,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
+from threadpoolctl import threadpool_limits
+
 from ..errors import MemsAccelError
 from ..params import SensorParams, Value, load_parameter_file, parse_assignments
 
@@ -52,8 +54,18 @@ def sensor_params(args: argparse.Namespace) -> SensorParams:
     return SensorParams.from_values(parameter_values(args))
 
 
+def single_threaded_blas() -> None:
+    """Keep BLAS/LAPACK on this thread for the rest of the process.
+
+    Every matrix here is at most 6 x 6; OpenBLAS's worker threads only spin-wait after each
+    call, which took the live node from 35 % to 130 % of a core with a readout filter on.
+    """
+    threadpool_limits(limits=1, user_api='blas')
+
+
 def run(body: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
     """Call ``body``; a MemsAccelError becomes ``PROG: error: REASON`` and exit 2."""
+    single_threaded_blas()
     try:
         return body(argv)
     except MemsAccelError as error:

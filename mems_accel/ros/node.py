@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from ..cli.common import ArgumentParser
+from ..cli.common import ArgumentParser, single_threaded_blas
 from ..errors import MemsAccelError
 from ..live import LiveSensor, seconds_to_ns
 from ..model import build_axes
@@ -382,6 +382,7 @@ def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``sensor_node``: init, spin until SIGINT/SIGTERM, clean shutdown."""
     argv = list(sys.argv if args is None else args)
     executor_name, argv = _executor_choice(argv)
+    single_threaded_blas()
     rclpy.init(args=argv)
     node = None
     try:
