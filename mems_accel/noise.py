@@ -151,9 +151,13 @@ class ThermalNoise:
         return BOLTZMANN_J_PER_K * self.temperature_k / self.osc.stiffness_n_per_m
 
     def output_variance_m2(self, rate_hz: float) -> float:
-        """The stationary variance of the front end's output of the noise [m^2]."""
+        """The stationary variance of the front end's output of the noise [m^2].
+
+        Undamped, the thermal motion is a sinusoid at f_n, passed at ``|H(f_n)|``.
+        """
         if self.front.order == 0 or self.osc.damping_n_s_per_m == 0.0:
-            return self.displacement_variance_m2
+            gain = self.front.gain(self.osc.natural_frequency_hz, rate_hz)
+            return self.displacement_variance_m2 * gain**2
         if self.front.dumps:
             phi, q = transition(
                 self.osc, self.temperature_k, round(NS_PER_S / rate_hz), self.front

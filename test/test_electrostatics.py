@@ -126,3 +126,17 @@ def test_bias_keeps_the_mass_at_rest_live_and_offline() -> None:
     samples = np.array([live.sample(int(t)).displacement_m for t in stamps])
     np.testing.assert_allclose(samples, offline.displacement_m, rtol=0, atol=1e-18)
     assert offline.acceleration_mps2[-1, 0] == pytest.approx(5.0, rel=1e-6)
+
+
+def test_voltage_change_at_runtime_moves_the_operating_point() -> None:
+    # The live node takes sense_voltage_v at runtime: the state is kept at the switch and the
+    # mass rings (damped) toward the new operating point.
+    before = Sensor.from_values({'damping_n_s_per_m': 1e-6})
+    after = Sensor.from_values({'damping_n_s_per_m': 1e-6, 'sense_voltage_v': 0.6})
+    live = LiveSensor(before.axes, start_ns=0)
+    assert live.sample(1_000 * US).displacement_m[0] == 0.0
+    live.reconfigure(after.axes, 'zoh')
+    first = live.sample(1_001 * US).displacement_m[0]
+    assert 0.0 < first < after.axes['x'].rest_state.x_m  # continuous, on its way
+    settled = live.sample(20_000 * US).displacement_m[0]
+    assert settled == pytest.approx(after.axes['x'].rest_state.x_m, rel=1e-9)
