@@ -15,7 +15,7 @@ from . import closed_form
 from .analysis import Run, classify
 from .constants import AXES
 from .dynamics import NS_PER_S
-from .sensor import Commands
+from .sensor import Commands, Sensor
 
 
 def _save(figure: Figure, path: Path) -> Path:
@@ -130,3 +130,48 @@ def aliasing_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(figure, out / f'{run.path.name}_{axis}_aliasing.png')
+
+
+def front_end_figure(
+    run: Run, column: int, out: Path, *, rate_hz: float = 1000.0, cutoff_hz: float = 400.0
+) -> Path:
+    """What a ``rate_hz`` stream reads through each readout front end, against the truth."""
+    axis = AXES[column]
+    accel = Commands(*run.accel) if run.accel else None
+    force = Commands(*run.force) if run.force else None
+    start = int(run.stamps_ns[0])
+    span = min(int(run.stamps_ns[-1]) - start, 60_000_000)
+    fast = start + np.arange(0, span, 1_000, dtype=np.int64)
+    slow = start + np.arange(0, span, round(NS_PER_S / rate_hz), dtype=np.int64)
+    truth = run.sensor.simulate(fast, accel_mps2=accel, force_n=force, start_ns=start)
+    figure, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(
+        1e3 * (fast - start) / NS_PER_S,
+        truth.acceleration_mps2[:, column],
+        lw=0.4,
+        color='0.6',
+        label='1 MHz: the truth',
+    )
+    for kind, label in (
+        ('none', 'order zero (the paper): aliased'),
+        ('lowpass2', f'Butterworth {cutoff_hz:g} Hz'),
+        ('integrate_dump', 'integrate and dump'),
+    ):
+        sensor = Sensor(
+            run.sensor.params.with_values({'readout_filter': kind, 'readout_cutoff_hz': cutoff_hz})
+        )
+        read = sensor.simulate(slow, accel_mps2=accel, force_n=force, start_ns=start)
+        ax.plot(
+            1e3 * (slow - start) / NS_PER_S,
+            read.acceleration_mps2[:, column],
+            'o-',
+            ms=2.5,
+            lw=0.8,
+            label=label,
+        )
+    ax.set_xlabel('time [ms]')
+    ax.set_ylabel(f'Imu reading {axis} [m/s^2]')
+    ax.set_title(f'Readout front ends at {rate_hz:g} Hz output')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(figure, out / f'{run.path.name}_{axis}_front_ends.png')

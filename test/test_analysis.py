@@ -99,6 +99,7 @@ def test_report_and_figures(bags: dict[str, Path], tmp_path: Path) -> None:
         'fig9.png',
         'spectrum.png',
         'aliasing.png',
+        'front_ends.png',
     }
     for figure in figures:
         assert figure.stat().st_size > 10_000 and figure.name in report

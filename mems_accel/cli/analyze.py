@@ -105,6 +105,7 @@ def _main(argv: Sequence[str] | None) -> int:
                 ):
                     made.append(plots.spectrum_figure(item, column, out))
                     made.append(plots.aliasing_figure(item, column, out))
+                    made.append(plots.front_end_figure(item, column, out))
         (out / 'report.json').write_text(json.dumps(document, indent=2) + '\n')
         (out / 'report.md').write_text(_markdown(files, made))
         print(f'{out / "report.md"}: {len(files)} runs, {len(made)} figures')
