@@ -11,6 +11,7 @@ from .constants import AXES, BOLTZMANN_J_PER_K, STANDARD_GRAVITY_MPS2
 from .filters import FrontEnd
 from .model import AxisModel, build_axes, spring_stiffness_n_per_m
 from .params import SensorParams
+from .readout import ReadoutSettings
 from .sensor import Sensor
 
 Figure = float | int | str | None
@@ -109,9 +110,22 @@ def _gas_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
     }
 
 
-def design_figures(sensor: Sensor) -> dict[str, dict[str, Figure]]:
-    """``{'x': {...}, 'y': {...}, 'z': {...}}``: the JSON of ``design --json``."""
-    return {axis: axis_figures(sensor.params, sensor.axes[axis]) for axis in AXES}
+def design_figures(sensor: Sensor, *, rate_hz: float = 1000.0) -> dict[str, dict[str, Figure]]:
+    """``{'x': {...}, 'y': {...}, 'z': {...}}``: the JSON of ``design --json``.
+
+    With the electronics at an output rate of ``rate_hz``: the ADC step and the rms noise the
+    Imu covariance reports (0 when no noise is modelled).
+    """
+    covariance = sensor.readout(rate_hz=rate_hz).covariance
+    step = ReadoutSettings.of(sensor.params).step_mps2
+    figures = {}
+    for i, axis in enumerate(AXES):
+        figures[axis] = {
+            **axis_figures(sensor.params, sensor.axes[axis], rate_hz=rate_hz),
+            'adc_step_mps2': step or None,
+            'imu_noise_rms_mps2': math.sqrt(covariance[4 * i]),
+        }
+    return figures
 
 
 def modelling_notes(params: SensorParams) -> list[str]:

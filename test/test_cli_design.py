@@ -138,3 +138,26 @@ def test_fabrication_spread_follows_the_scaling_laws() -> None:
 def test_fabrication_spread_refuses_nonsense(args: list[str], reason: str) -> None:
     done = _design(*args)
     assert done.returncode == 2 and reason in done.stderr and done.stderr.count('\n') == 1
+
+
+def test_design_shows_the_effects_beyond_the_paper() -> None:
+    done = _design(
+        '--json',
+        *('--set', 'brownian_noise=true', '--set', 'damping_n_s_per_m=1e-6'),
+        *('--set', 'readout_filter=lowpass2', '--set', 'readout_cutoff_hz=200'),
+        *('--set', 'adc_bits=12', '--set', 'adc_full_scale_mps2=50'),
+        *('--set', 'sense_voltage_v=0.2'),
+    )
+    assert done.returncode == 0, done.stderr
+    x = json.loads(done.stdout)['x']
+    assert x['adc_step_mps2'] == 100.0 / 4096
+    # Far below f_n the Brownian reading is white at sqrt(4 kB T b)/m; a Butterworth passes
+    # its equivalent noise band pi / (2 sqrt(2)) f_c = 1.1107 f_c. Plus the ADC's q^2/12.
+    white = x['brownian_noise_mps2_per_rthz'] ** 2 * 1.1107 * 200.0
+    expected = math.sqrt(white + x['adc_step_mps2'] ** 2 / 12)
+    assert x['imu_noise_rms_mps2'] == pytest.approx(expected, rel=0.02)
+    assert x['readout_gain_at_f_n'] == pytest.approx(
+        1 / math.sqrt(1 + (x['natural_frequency_hz'] / 200.0) ** 4), rel=1e-12
+    )
+    assert x['pulled_in'] is False and 0 < x['operating_displacement_m'] < 2e-6 / 3
+    assert x['effective_stiffness_n_per_m'] < x['stiffness_n_per_m']

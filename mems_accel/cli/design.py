@@ -41,6 +41,8 @@ _ROWS = (
     ('capacitance_sensitivity_f_per_m', 'dC/dx at rest', 'F/m'),
     ('brownian_noise_mps2_per_rthz', 'Brownian noise', 'm/s^2/rtHz'),
     ('readout_gain_at_f_n', 'front end |H(f_n)| (at 1 kHz)', ''),
+    ('adc_step_mps2', 'ADC step', 'm/s^2'),
+    ('imu_noise_rms_mps2', 'Imu noise rms (its covariance, 1 kHz)', 'm/s^2'),
     ('thermal_displacement_rms_m', 'thermal motion rms sqrt(kB T/k)', 'm'),
     ('thermal_reading_rms_mps2', 'thermal reading rms (full band)', 'm/s^2'),
 )
