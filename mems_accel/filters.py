@@ -144,8 +144,20 @@ class FilterObserver:
             generator = joint_system(self.osc, self.front, pinned=pinned)
             block = expm(generator * tau_s)[2 : 2 + self.front.order]
             rows = _ROWS[key] = tuple(tuple(row) for row in block.tolist())
-        z = (x_m, v_m_per_s, *self.state, force_n, slope_n_per_s)
-        self.state = tuple(sum(c * value for c, value in zip(row, z, strict=True)) for row in rows)
+        if len(rows) == 1:  # written out for the one- and two-state filters
+            (a,) = rows
+            (y,) = self.state
+            self.state = (
+                a[0] * x_m + a[1] * v_m_per_s + a[2] * y + a[3] * force_n + a[4] * slope_n_per_s,
+            )
+        else:
+            a, b = rows
+            y, dy = self.state
+            z = (x_m, v_m_per_s, y, dy, force_n, slope_n_per_s)
+            self.state = (
+                a[0] * z[0] + a[1] * z[1] + a[2] * z[2] + a[3] * z[3] + a[4] * z[4] + a[5] * z[5],
+                b[0] * z[0] + b[1] * z[1] + b[2] * z[2] + b[3] * z[3] + b[4] * z[4] + b[5] * z[5],
+            )
 
     def output(self, t_ns: int, x_m: float) -> float:
         """The front end's output at ``t_ns`` [m]; integrate-and-dump then starts afresh."""

@@ -182,11 +182,28 @@ class Readout:
         a = np.empty_like(x)
         for i, model in enumerate(self._models):
             c[:, i] = model.capacitance_f(x[:, i])
-            if self._white is None and not self.settings.full_scale_mps2:
-                a[:, i] = model.reading_mps2(y[:, i]) + self.settings.bias_mps2
-            else:
-                a[:, i] = [self._reading(i, value) for value in y[:, i].tolist()]
+            a[:, i] = self._readings(i, y[:, i])
         return Readings(x, c, a)
+
+    def _readings(self, axis: int, front_m: FloatArray) -> FloatArray:
+        """:meth:`_reading` over a column, vectorized (the same operations, in order)."""
+        value = self._models[axis].reading_mps2(front_m) + self.settings.bias_mps2
+        if self._white is not None:
+            draw = self._white[axis].draw
+            value = value + self._sigma * np.array([draw() for _ in range(value.size)])
+        full = self.settings.full_scale_mps2
+        if not full:
+            return value
+        step = self.settings.step_mps2
+        if step:
+            half = 1 << (self.settings.adc_bits - 1)
+            code = np.clip(np.round(value / step), -half, half - 1)
+            quantised = code * step
+            edge = (code == -half) | (code == half - 1)
+            self.clipped += int(np.count_nonzero(edge & (np.abs(value - quantised) > 0.5 * step)))
+            return np.asarray(quantised, dtype=np.float64)
+        self.clipped += int(np.count_nonzero(np.abs(value) > full))
+        return np.clip(value, -full, full)
 
     def _with_noise(
         self, axis: int, stamp_ns: int, mechanical_m: float, front_m: float

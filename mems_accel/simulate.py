@@ -155,11 +155,9 @@ class PreparedAxis:
     ) -> None:
         self.osc = osc
         stops = Stops.of(stops)
-        self._follower = (
-            None
-            if observer is None
-            else AxisTrajectory(osc, stops, segments, start_ns, state, observer=observer)
-        )
+        self._observer = observer
+        self._follower: AxisTrajectory | None = None
+        self._front_ns = start_ns  # the filter holds up to here
         self.gap_m = gap_m = stops.travel_m
         self.start_ns = start_ns
         state = state or AxisState(0.0, 0.0)
@@ -182,6 +180,10 @@ class PreparedAxis:
         self._pieces: tuple[IntArray, FloatArray, FloatArray] | None = None
         if not state.stop and float(bounds.max(initial=0.0)) <= gap_m:
             return
+        if observer is not None:  # contacts: the filter rides on a walker of its own
+            self._follower = AxisTrajectory(
+                osc, stops, segments, start_ns, state, observer=observer
+            )
         trajectory = AxisTrajectory(osc, stops, segments, start_ns, state, record=True)
         trajectory.state_at(end)
         pieces = trajectory.pieces
@@ -199,27 +201,67 @@ class PreparedAxis:
     @property
     def has_front_end(self) -> bool:
         """Whether a readout filter rides along (:meth:`front_end`)."""
-        return self._follower is not None
+        return self._observer is not None
 
     def front_end(self, stamps_ns: IntArray | ArrayLike) -> FloatArray:
         """The readout filter's output [m] at ``stamps_ns``: in time order, chunk after chunk.
+
+        Without contacts the motion is evaluated vectorized at the samples and the input
+        breakpoints between them, and the filter is stepped over those intervals; with
+        contacts a walker carries it over every piece. Either way each interval is the exact
+        joint transition (:class:`~mems_accel.filters.FilterObserver`).
 
         Raises
         ------
         CommandError
             No observer was given, or a stamp goes back in time.
         """
-        walker = self._follower
-        if walker is None or walker.observer is None:
+        observer = self._observer
+        if observer is None:
             raise CommandError('this axis was prepared without a readout filter')
-        observer = walker.observer
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        if stamps.size and (stamps[0] < self._front_ns or np.any(np.diff(stamps) < 0)):
+            raise CommandError(f'stamps go back before {self._front_ns} ns')
+        if not stamps.size:
+            return np.zeros(0)
         out = []
-        for t in np.asarray(stamps_ns, dtype=np.int64).tolist():
-            if t < walker.last_ns:
-                raise CommandError(f'stamp {t} ns goes back before {walker.last_ns} ns')
-            state = walker.state_at(t)
-            out.append(observer.output(t, state.x_m))
-        return np.array(out)
+        if self._follower is not None:
+            walker = self._follower
+            previous = None
+            for t in stamps.tolist():
+                if t != previous:  # a repeated stamp reads the same value again
+                    value = observer.output(t, walker.state_at(t).x_m)
+                out.append(value)
+                previous = t
+        else:
+            seen = self._states.segments
+            breaks = seen.start_ns[(seen.start_ns > self._front_ns) & (seen.start_ns < stamps[-1])]
+            ends = np.union1d(stamps, breaks)
+            begins = np.concatenate([[self._front_ns], ends[:-1]])
+            x0, v0 = evaluate(self.osc, self._states, begins)
+            force, slope = seen.at(begins)
+            x_end = evaluate(self.osc, self._states, ends)[0]
+            sample = np.isin(ends, stamps)
+            rows = zip(
+                ends.tolist(),
+                (ends - begins).tolist(),
+                x0.tolist(),
+                v0.tolist(),
+                force.tolist(),
+                slope.tolist(),
+                x_end.tolist(),
+                sample.tolist(),
+                strict=True,
+            )
+            for t, length, x, v, u, du, x_t, is_sample in rows:
+                observer.advance(x, v, u, du, length / NS_PER_S, pinned=False)
+                if is_sample:
+                    out.append(observer.output(t, x_t))
+            if stamps.size > len(out):  # repeated stamps: the same value again
+                index = np.searchsorted(ends, stamps)
+                out = list(np.array(out)[np.cumsum(sample)[index] - 1])
+        self._front_ns = int(stamps[-1])
+        return np.array(out, dtype=np.float64)
 
     def evaluate(self, stamps_ns: IntArray | ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Displacement [m] and velocity [m/s] at ``stamps_ns`` [int ns]."""

@@ -172,6 +172,7 @@ class AxisTrajectory:
         self.last_ns = start_ns  # the latest instant asked
         self._fed_s = 0.0  # tau of the current piece up to which the observer has it
         self._fed_ns: int | None = None  # the same instant when it is a whole nanosecond
+        self._fed_state = (0.0, 0.0)  # (x, v) there: where the next stretch starts
         stops = Stops.of(stops)
         self.gap_m = stops.travel_m
         self.restitution = stops.restitution
@@ -205,6 +206,7 @@ class AxisTrajectory:
                 piece.slope_n_per_s,
             )
         self._piece = piece
+        self._fed_state = (piece.state.x_m, piece.state.v_m_per_s)
         self._scanned_s = 0.0  # tau up to which the free piece is known to be contact-free
         if self._record:
             self.pieces.append(piece)
@@ -212,11 +214,18 @@ class AxisTrajectory:
     def _tau(self, t_ns: int) -> float:
         return (t_ns - self._piece.base_ns) / NS_PER_S - self._piece.offset_s
 
-    def _feed(self, piece: Piece, tau_end: float, end_ns: int | None) -> None:
+    def _feed(
+        self,
+        piece: Piece,
+        tau_end: float,
+        end_ns: int | None,
+        end_state: AxisState | None = None,
+    ) -> None:
         """Give the observer the current piece from where it stopped to ``tau_end``.
 
         Between whole-nanosecond instants the length is taken from their integer difference,
-        so equal sample periods give equal lengths (and reuse one transition).
+        so equal sample periods give equal lengths (and reuse one transition). ``end_state``
+        (the state at ``tau_end``, when the caller has it) starts the next stretch.
         """
         assert self.observer is not None
         tau_a = self._fed_s
@@ -226,18 +235,16 @@ class AxisTrajectory:
             length = (end_ns - self._fed_ns) / NS_PER_S
         else:
             length = tau_end - tau_a
-        state = piece.state
-        if state.stop:
-            x, v = state.stop * self.gap_m, 0.0
-        elif tau_a:
-            x, v = self._x(piece, tau_a)
-        else:
-            x, v = state.x_m, state.v_m_per_s
+        x, v = self._fed_state
         force = piece.force_n + piece.slope_n_per_s * tau_a
-        pinned = state.stop != 0
+        pinned = piece.state.stop != 0
         self.observer.advance(x, v, force, piece.slope_n_per_s, length, pinned=pinned)
         self._fed_s = tau_end
         self._fed_ns = end_ns
+        if end_state is None:
+            self._fed_state = (x, v) if pinned else self._x(piece, tau_end)
+        else:
+            self._fed_state = (end_state.x_m, end_state.v_m_per_s)
 
     def _evaluate(self, tau: float) -> AxisState:
         piece = self._piece
@@ -410,6 +417,7 @@ class AxisTrajectory:
         self._run_until(t_ns)
         self.last_ns = max(self.last_ns, t_ns)
         tau = self._tau(t_ns)
+        state = self._evaluate(tau)
         if self.observer is not None:
-            self._feed(self._piece, tau, t_ns)
-        return self._evaluate(tau)
+            self._feed(self._piece, tau, t_ns, state)
+        return state

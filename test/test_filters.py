@@ -108,15 +108,17 @@ def test_integrate_and_dump_through_contacts() -> None:
 
 
 @pytest.mark.parametrize('kind', ['lowpass2', 'integrate_dump'])
-def test_live_equals_offline_through_the_filter(kind: str) -> None:
-    # Commands at 1 kHz, one of them arriving 3 ms late (re-propagated from its stamp), and
-    # contacts: every sample after the late arrival equals the offline simulation.
+@pytest.mark.parametrize('peak', [3200.0, 300.0])
+def test_live_equals_offline_through_the_filter(kind: str, peak: float) -> None:
+    # Commands at 1 kHz, one of them arriving 3 ms late (re-propagated from its stamp), with
+    # contacts (3200 m/s^2 pulses: offline walks the pieces) and without (offline steps the
+    # filter over vectorized states): every sample after the late arrival equals offline.
     sensor = _sensor(kind, readout_cutoff_hz=1500.0, damping_n_s_per_m=2e-7)
     stamps = np.arange(0, 30 * MS, 100 * US)
     cmd_stamps = np.arange(MS, 20 * MS, MS)
     values = np.zeros((cmd_stamps.size, 3))
     values[:, 0] = 400.0 * np.sin(np.arange(cmd_stamps.size))
-    values[::5, 0] = 3200.0
+    values[::5, 0] = peak
     commands = Commands(cmd_stamps, values)
     offline = sensor.simulate(stamps, accel_mps2=commands, start_ns=0)
     live = LiveSensor(sensor.axes, start_ns=0, readout=sensor.readout(rate_hz=1e4))
@@ -133,7 +135,7 @@ def test_live_equals_offline_through_the_filter(kind: str) -> None:
     scale = np.max(np.abs(offline.acceleration_mps2[:, 0]))
     error = np.abs(np.array(samples)[after] - offline.acceleration_mps2[after])
     assert np.max(error) < 1e-9 * scale
-    assert live.counters.contacts > 0
+    assert (live.counters.contacts > 0) == (peak > 2000.0)
 
 
 @pytest.mark.parametrize('kind', ['lowpass1', 'integrate_dump'])

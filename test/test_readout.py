@@ -84,3 +84,21 @@ def test_adc_parameters_are_checked() -> None:
         np.arange(0, 10_000_000, 100_000), accel_mps2=Commands([0], [[9.80665, 0.0, 0.0]])
     )
     assert np.all(np.abs(run.acceleration_mps2[:, 0] / (320.0 / 65536) % 1) < 1e-6)
+
+
+def test_sample_and_block_paths_agree_exactly() -> None:
+    # The node reads one sample at a time, replay a block: the same numbers, clipping counted
+    # alike.
+    settings = ReadoutSettings(
+        brownian=True, noise_mps2_per_rthz=0.05, bias_mps2=0.3, adc_bits=10, full_scale_mps2=8.0
+    )
+    axes = Sensor.from_values({'damping_n_s_per_m': 1e-6}).axes
+    stamps = np.arange(0, 2000, dtype=np.int64) * 1_000_000
+    x = np.outer(np.sin(np.arange(stamps.size) / 50.0), [1.0, -0.5, 2.0]) * 8e-9
+    block_readout = Readout(axes, settings, rate_hz=1e3)
+    block = block_readout.block(stamps, x)
+    single = Readout(axes, settings, rate_hz=1e3)
+    rows = [single.sample(int(t), (r[0], r[1], r[2])) for t, r in zip(stamps, x, strict=True)]
+    for index, name in enumerate(('displacement_m', 'capacitance_f', 'acceleration_mps2')):
+        assert np.array_equal(np.array([row[index] for row in rows]), getattr(block, name))
+    assert single.clipped == block_readout.clipped > 0
