@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from mems_accel.ros.harness import record_live_run
 
 BIN = Path(sys.executable).parent
 OUT = Path(__file__).resolve().parent / 'out'
@@ -33,54 +34,13 @@ def live(commands: Path, recorded: Path) -> None:
         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
     )
     print(
-        '$ sensor_node --ros-args -p use_sim_time:=true -p output_delay_s:=0.05 ... &  record &'
-        '  play --clock',
+        '$ sensor_node --ros-args -p use_sim_time:=true -p output_delay_s:=0.05 ... &  '
+        'record --until-ns END &  play --clock',
         flush=True,
     )
-    node = subprocess.Popen(
-        [
-            str(BIN / 'sensor_node'),
-            '--ros-args',
-            '-p',
-            'use_sim_time:=true',
-            '-p',
-            'max_command_latency_s:=0.1',
-            '-p',
-            'output_delay_s:=0.05',
-        ],
-        env=env,
-        stderr=subprocess.DEVNULL,
-    )
-    record = subprocess.Popen(
-        [
-            str(BIN / 'record'),
-            '--out',
-            str(recorded),
-            '--topics',
-            'displacement',
-            'capacitance',
-            'imu/data_raw',
-            'accel_cmd',
-        ],
-        env=env,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert record.stdout is not None
-        waiting = {
-            f'record: {t} has a publisher' for t in ('displacement', 'capacitance', 'imu/data_raw')
-        }
-        deadline = time.monotonic() + 30
-        while waiting and time.monotonic() < deadline:
-            waiting.discard(record.stdout.readline().strip())
-        tool('play', commands, '--clock', '--subscribers', '2', '--tail', '0.05', env=env)
-        time.sleep(1.0)
-    finally:
-        record.send_signal(signal.SIGINT)
-        record.communicate(timeout=30)
-        node.send_signal(signal.SIGINT)
-        node.wait(timeout=30)
+    run = record_live_run(commands, recorded, env=env)
+    if run.node_code or run.record_code:
+        raise SystemExit(f'live run failed: {run.node_stderr[-500:]} {run.record_stderr[-500:]}')
 
 
 def main() -> int:

@@ -45,6 +45,13 @@ def _parser() -> ArgumentParser:
         '--duration', type=float, metavar='S', help='stop after S seconds of wall time'
     )
     parser.add_argument(
+        '--until-ns',
+        type=int,
+        metavar='NS',
+        help="stop once each of the node's output topics recorded has a message stamped at "
+        'or after NS (ROS time, integer ns): the end of a played run',
+    )
+    parser.add_argument(
         '--node',
         default='mems_accel',
         metavar='NAME',
@@ -117,6 +124,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.out, storage=args.storage, force=args.force, custom=custom
         ).__enter__()
         with_header = {t for t, kind in types.items() if kind != 'rosgraph_msgs/msg/Clock'}
+        latest: dict[str, int] = {}  # newest stamp per topic
+        gating = [t for t in types if t in OUTPUT_TYPES] or list(types)
         subscriptions = []
         for topic, kind in types.items():
             bag.add_topic(topic, kind)
@@ -129,6 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 )
                 assert bag is not None
                 bag.write(topic, stamp, data)
+                latest[topic] = max(latest.get(topic, stamp), stamp)
 
             subscriptions.append(
                 node.create_subscription(factory.type(kind), topic, store, _QOS, raw=True)
@@ -139,6 +149,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         unmatched = dict(zip(types, subscriptions, strict=True))
         stop_at = None if args.duration is None else time.monotonic() + args.duration
         while rclpy.ok() and (stop_at is None or time.monotonic() < stop_at):
+            if args.until_ns is not None and all(
+                latest.get(topic, -1) >= args.until_ns for topic in gating
+            ):
+                break
             executor.spin_once(timeout_sec=0.05)
             for topic, subscription in list(unmatched.items()):
                 if subscription.get_publisher_count():

@@ -1,0 +1,124 @@
+"""A command bag through the live node over DDS, recorded: what the demo and the tests run.
+
+``sensor_node`` on sim time, ``record`` and ``play --clock`` as subprocesses (the console
+scripts next to this Python), on the caller's DDS environment. Nothing waits a fixed time:
+``record`` waits for the node's publishers before ``play`` starts, ``play`` waits for its
+subscribers, and ``record --until-ns`` stops once the last grid sample of the bag is in.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import MemsAccelError
+from ..replay import grid, read_commands
+from .messages import COMMAND_TYPES, OUTPUT_TYPES
+
+BIN = Path(sys.executable).parent
+
+
+@dataclass(frozen=True)
+class LiveRun:
+    """How the processes of a live run ended: exit codes and what they wrote to stderr."""
+
+    node_code: int
+    node_stderr: str
+    record_code: int
+    record_stderr: str
+
+
+def record_live_run(
+    commands: Path,
+    recorded: Path,
+    *,
+    env: Mapping[str, str],
+    node_args: Sequence[str] = (),
+    rate_hz: float = 1000.0,
+    delay_s: float = 0.05,
+    timeout_s: float = 120.0,
+) -> LiveRun:
+    """Play ``commands`` into a sim-time node and record its outputs and commands.
+
+    The node publishes each sample ``delay_s`` after its stamp (``output_delay_s``) and lets
+    commands act from their stamp up to twice that late, so a loaded machine gives the same
+    samples as ``replay``; ``node_args`` are more ``-p NAME:=VALUE`` arguments.
+
+    Raises
+    ------
+    MemsAccelError
+        ``record`` never saw the node's publishers, or ``play`` failed.
+    """
+    log = read_commands(commands)
+    last = int(grid(log.start_ns, log.end_ns, rate_hz)[-1])
+    node = subprocess.Popen(
+        [
+            str(BIN / 'sensor_node'),
+            '--ros-args',
+            *('-p', 'use_sim_time:=true', '-p', f'output_rate_hz:={rate_hz}'),
+            *('-p', f'max_command_latency_s:={2 * delay_s}', '-p', f'output_delay_s:={delay_s}'),
+            *node_args,
+        ],
+        env=dict(env),
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    topics = [*OUTPUT_TYPES, *(t for t in COMMAND_TYPES if t in log.streams)]
+    record = subprocess.Popen(
+        [
+            str(BIN / 'record'),
+            '--out',
+            str(recorded),
+            '--until-ns',
+            str(last),
+            '--topics',
+            *topics,
+        ],
+        env=dict(env),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _wait_for_publishers(record, timeout_s)
+        played = subprocess.run(
+            [
+                str(BIN / 'play'),
+                str(commands),
+                *('--clock', '--subscribers', '2', '--tail', str(2 * delay_s)),
+            ],
+            env=dict(env),
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            check=False,
+        )
+        if played.returncode:
+            raise MemsAccelError(f'play failed: {played.stderr.strip()}')
+        record.wait(timeout=timeout_s)
+    finally:
+        for process in (record, node):
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        _, record_err = record.communicate(timeout=30)
+        _, node_err = node.communicate(timeout=30)
+    return LiveRun(node.returncode, node_err, record.returncode, record_err)
+
+
+def _wait_for_publishers(record: subprocess.Popen[str], timeout_s: float) -> None:
+    """Read ``record``'s lines until every output topic has a publisher."""
+    assert record.stdout is not None
+    wanted = {f'record: {topic} has a publisher' for topic in OUTPUT_TYPES}
+    deadline = time.monotonic() + timeout_s
+    while wanted and time.monotonic() < deadline:
+        line = record.stdout.readline()
+        if not line:
+            break
+        wanted.discard(line.strip())
+    if wanted:
+        raise MemsAccelError(f'record never saw: {", ".join(sorted(wanted))}')
