@@ -111,6 +111,19 @@ class AxisModel:
             return AxisState(self.stop_m, 0.0, 1)
         return AxisState(self.operating_point.displacement_m, 0.0)
 
+    def linearization_error(self, displacement_m: float) -> float:
+        """How far the linearized electrostatic force is off at ``x``, relative to the spring.
+
+        ``(3/2) (k_e / (k - k_e)) |x - x_op| / (d0 - x_op)``: the next term of ``F_e`` over the
+        restoring force ``(k - k_e)(x - x_op)``. 0 without a sense voltage or when pulled in.
+        """
+        point = self.operating_point
+        if point.pulled_in or not point.stiffness_n_per_m:
+            return 0.0
+        ratio = point.stiffness_n_per_m / self.effective_stiffness_n_per_m
+        distance = abs(displacement_m - point.displacement_m)
+        return 1.5 * ratio * distance / (self.rest_gap_m - point.displacement_m)
+
     def front_end_observer(self, front: FrontEnd, start_ns: int) -> FilterObserver | None:
         """A readout filter at rest on :attr:`rest_state` at ``start_ns`` (None: no filter)."""
         if not front.order:

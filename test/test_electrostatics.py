@@ -140,3 +140,20 @@ def test_voltage_change_at_runtime_moves_the_operating_point() -> None:
     assert 0.0 < first < after.axes['x'].rest_state.x_m  # continuous, on its way
     settled = live.sample(20_000 * US).displacement_m[0]
     assert settled == pytest.approx(after.axes['x'].rest_state.x_m, rel=1e-9)
+
+
+@pytest.mark.parametrize('fraction', [0.003, 0.01, 0.03])
+def test_linearization_error_estimate(fraction: float) -> None:
+    # The node warns from this estimate: the neglected force over the restoring force, against
+    # the exact force at 0.7 V_PI; the estimate is the leading term (next: 2 fraction).
+    x = Sensor.from_values({'sense_voltage_v': 0.7 * V_PI}).axes['x']
+    point = x.operating_point
+    delta = fraction * (D0 - point.displacement_m)
+    pull = (
+        EPSILON_0_F_PER_M * A * (0.7 * V_PI) ** 2 / (2 * (D0 - point.displacement_m - delta) ** 2)
+    )
+    neglected = pull - (point.force_n + point.stiffness_n_per_m * delta)
+    actual = neglected / (x.effective_stiffness_n_per_m * delta)
+    estimate = x.linearization_error(point.displacement_m + delta)
+    assert estimate == pytest.approx(actual, rel=2.5 * fraction)
+    assert Sensor().axes['x'].linearization_error(1e-6) == 0.0

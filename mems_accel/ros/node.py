@@ -54,6 +54,9 @@ NODE_NAME = 'mems_accel'
 #: At most this long a stretch of samples is published late in one wake; beyond it the grid
 #: restarts at now and the samples in between are counted as skipped.
 MAX_CATCH_UP_S = 0.25
+#: Above this linearization error of the electrostatic force (relative to the spring) the
+#: model diagnostics warn.
+LINEARIZATION_LIMIT = 0.05
 _OK, _WARN, _ERROR = 0, 1, 2
 _QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -100,6 +103,8 @@ class SensorNode(Node):
         self._factory = MessageFactory.for_rclpy()
         self._encoder = SampleEncoder(self._settings.frame_id)
         self._live: LiveSensor | None = None
+        #: Worst electrostatic linearization error seen since the last report, per axis.
+        self._worst_linearization = dict.fromkeys(self._axes, 0.0)
         self._next_ns = 0
         self._published = 0
         self._published_at_report = 0
@@ -182,6 +187,17 @@ class SensorNode(Node):
         names = ', '.join(change.name for change in changes)
         self.get_logger().info(f'parameters applied: {names}')
 
+    @property
+    def _biased(self) -> bool:
+        """Whether a sense voltage softens any free axis (its linearization is then watched)."""
+        return any(axis.operating_point.stiffness_n_per_m for axis in self._axes.values())
+
+    def _track_linearization(self, displacement_m: Sequence[float]) -> None:
+        for (name, axis), x in zip(self._axes.items(), displacement_m, strict=True):
+            error = axis.linearization_error(x)
+            if error > self._worst_linearization[name]:
+                self._worst_linearization[name] = error
+
     # -- time -------------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
@@ -232,6 +248,8 @@ class SensorNode(Node):
         encoder = self._encoder
         for _ in range(due):
             sample = live.sample(self._next_ns)
+            if self._biased:
+                self._track_linearization(sample.displacement_m)
             for topic, payload in encoder.encode(sample).items():
                 self._outputs[topic].publish(payload)
             self._published += 1
@@ -302,6 +320,11 @@ class SensorNode(Node):
             speed = counters.last_impact_speed_m_per_s
             model_values['last_impact_speed_m_per_s'] = f'{speed:.6g}'
         clipped = live.readout.clipped if live is not None else 0
+        worst = max(self._worst_linearization.values())
+        if self._biased:
+            for name, error in self._worst_linearization.items():
+                model_values[f'{name}.linearization_error'] = f'{error:.3g}'
+        self._worst_linearization = dict.fromkeys(self._axes, 0.0)
         model_values['clipped_samples'] = str(clipped)
         pulled_in = [name for name, a in self._axes.items() if a.operating_point.pulled_in]
         for name, axis in self._axes.items():
@@ -318,6 +341,12 @@ class SensorNode(Node):
         elif any(at_stop) or clipped:
             model_level = _WARN
             model_text = 'proof mass on a stop' if any(at_stop) else 'reading clipped by the ADC'
+        elif worst > LINEARIZATION_LIMIT:
+            model_level = _WARN
+            model_text = (
+                f'electrostatic force beyond its linearization: off by {100 * worst:.0f} % of '
+                'the spring'
+            )
         else:
             model_level = _OK
             model_text = 'undamped: never settles' if undamped else 'ok'
