@@ -27,7 +27,6 @@ from scipy.linalg import expm
 from .dynamics import FloatArray, Oscillator
 from .params import ReadoutFilter
 
-FilterKind = ReadoutFilter
 _ORDER: Final[dict[str, int]] = {'none': 0, 'lowpass1': 1, 'lowpass2': 2, 'integrate_dump': 1}
 _CACHE: Final = 1024
 #: Filter rows of the joint transition by (oscillator, front end, length, on a stop): shared by
@@ -39,7 +38,7 @@ _ROWS: dict[tuple[Oscillator, FrontEnd, float, bool], tuple[tuple[float, ...], .
 class FrontEnd:
     """A readout front end: ``kind`` and, for the low-pass filters, ``cutoff_hz`` [Hz]."""
 
-    kind: FilterKind = 'none'
+    kind: ReadoutFilter = 'none'
     cutoff_hz: float = 400.0
 
     @property

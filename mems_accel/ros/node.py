@@ -113,6 +113,7 @@ class SensorNode(Node):
         self._clock_resets = 0
         self._wrong_frame = 0
         self._reported_rejections = 0
+        self._reported_clipped = 0
         self._last_report_ns = 0
         self._outputs = {
             topic: self.create_publisher(self._factory.type(kind), topic, _QOS)
@@ -320,6 +321,8 @@ class SensorNode(Node):
             speed = counters.last_impact_speed_m_per_s
             model_values['last_impact_speed_m_per_s'] = f'{speed:.6g}'
         clipped = live.readout.clipped if live is not None else 0
+        fresh_clips = clipped - self._reported_clipped
+        self._reported_clipped = clipped
         worst = max(self._worst_linearization.values())
         if self._biased:
             for name, error in self._worst_linearization.items():
@@ -338,9 +341,13 @@ class SensorNode(Node):
                 f'{self._params.sense_voltage_v:g} V is at or above V_PI; the mass is held on '
                 'the electrode'
             )
-        elif any(at_stop) or clipped:
+        elif any(at_stop) or fresh_clips > 0:
             model_level = _WARN
-            model_text = 'proof mass on a stop' if any(at_stop) else 'reading clipped by the ADC'
+            model_text = (
+                'proof mass on a stop'
+                if any(at_stop)
+                else f'{fresh_clips} readings clipped by the ADC since last report'
+            )
         elif worst > LINEARIZATION_LIMIT:
             model_level = _WARN
             model_text = (
