@@ -49,6 +49,7 @@ def axis_figures(
         **_gas_figures(params, model),
         'sense_voltage_v': point.voltage_v,
         'pull_in_voltage_v': point.pull_in_voltage_v,
+        'electrode_hold_voltage_v': model.electrode_hold_voltage_v,
         'pulled_in': point.pulled_in,
         'operating_displacement_m': point.displacement_m if free else None,
         'electrostatic_stiffness_n_per_m': point.stiffness_n_per_m if free else None,

@@ -145,8 +145,34 @@ class AxisModel:
 
     @property
     def stops(self) -> Stops:
-        """The end stops: travel ``d0 - contact_gap``, restitution, sticking speed."""
-        return Stops(self.stop_m, self.contact_restitution, self.contact_sticking_speed_m_per_s)
+        """The end stops: travel ``d0 - contact_gap``, restitution, sticking speed, and whether
+        the sense voltage holds a mass that reached the electrode (:attr:`electrode_holds`)."""
+        return Stops(
+            self.stop_m,
+            self.contact_restitution,
+            self.contact_sticking_speed_m_per_s,
+            latch=self.electrode_holds,
+        )
+
+    @property
+    def electrode_hold_voltage_v(self) -> float:
+        """Above this sense voltage a mass on the electrode stays there [V].
+
+        ``eps0 A V^2 / (2 g_c^2) = k (d0 - g_c)``: the pull across the contact gap ``g_c``
+        equals the spring at the stop.
+        """
+        return math.sqrt(
+            2.0
+            * self.stiffness_n_per_m
+            * self.stop_m
+            * self.contact_gap_m**2
+            / (EPSILON_0_F_PER_M * self.electrode_area_m2)
+        )
+
+    @property
+    def electrode_holds(self) -> bool:
+        """Whether the sense voltage is above :attr:`electrode_hold_voltage_v`."""
+        return self.sense_voltage_v > self.electrode_hold_voltage_v
 
     @property
     def sensitivity_m_per_mps2(self) -> float:

@@ -34,11 +34,16 @@ _SCAN_CHUNK = 65_536
 
 @dataclass(frozen=True)
 class Stops:
-    """The end stops of one axis: travel to either stop [m], restitution, sticking speed."""
+    """The end stops of one axis: travel to either stop [m], restitution, sticking speed.
+
+    ``latch``: the sense voltage's pull on the electrode stop (at the contact gap) exceeds the
+    spring there, so a mass that reaches the electrode (x > 0) stays on it, without a bounce.
+    """
 
     travel_m: float
     restitution: float = 0.0
     sticking_speed_m_per_s: float = 1.0e-3
+    latch: bool = False
 
     @classmethod
     def of(cls, stops: Stops | float) -> Stops:
@@ -177,6 +182,7 @@ class AxisTrajectory:
         self.gap_m = stops.travel_m
         self.restitution = stops.restitution
         self.sticking_speed_m_per_s = stops.sticking_speed_m_per_s
+        self._latch = stops.latch
         self._segments = segments.from_time(start_ns)
         self._next = 1  # index of the next breakpoint in self._segments
         self.contacts: list[ContactEvent] = []
@@ -288,13 +294,17 @@ class AxisTrajectory:
             _, v = self._x(piece, tau)
             self.contacts.append(ContactEvent(piece.base_ns, piece.offset_s + tau, side, abs(v)))
             rebound = self.restitution * abs(v)
-            if rebound > self.sticking_speed_m_per_s:  # a bounce: leaves the stop at once
+            if side > 0 and self._latch:  # held on the electrode by the sense voltage
+                self._continue_at(tau, AxisState(self.gap_m, 0.0, 1))
+            elif rebound > self.sticking_speed_m_per_s:  # a bounce: leaves the stop at once
                 self._continue_at(tau, AxisState(side * self.gap_m, -side * rebound, 0))
             else:
                 self._continue_at(tau, AxisState(side * self.gap_m, 0.0, side))
 
     def _release_tau(self, piece: Piece, side: int) -> float | None:
         """When the force stops pushing into the stop (tau, or None: never)."""
+        if side > 0 and self._latch:
+            return None
         hold = self.osc.stiffness_n_per_m * self.gap_m  # spring force at the stop
         push = side * piece.force_n - hold
         if push < 0.0:

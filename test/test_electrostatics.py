@@ -157,3 +157,32 @@ def test_linearization_error_estimate(fraction: float) -> None:
     estimate = x.linearization_error(point.displacement_m + delta)
     assert estimate == pytest.approx(actual, rel=2.5 * fraction)
     assert Sensor().axes['x'].linearization_error(1e-6) == 0.0
+
+
+def test_the_sense_voltage_holds_a_mass_that_reached_the_electrode() -> None:
+    # 3000 m/s^2 for 1 ms throws the mass onto the electrode; at 0.3 V the pull across the
+    # 10 nm contact gap (4.0e-6 N) beats the spring at the stop (7.2e-8 N): it stays, also
+    # after the command is gone (hold voltage 12.8 mV). Without a voltage it comes back.
+    stamps = np.arange(0, 5_000 * US, 10 * US)
+    pulse = Commands([0, 1_000 * US], [[3000.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    biased = Sensor.from_values({'sense_voltage_v': 0.3, 'contact_restitution': 0.5})
+    x = biased.axes['x']
+    assert x.electrode_hold_voltage_v == pytest.approx(
+        math.sqrt(2 * K * x.stop_m * 1e-8**2 / (EPSILON_0_F_PER_M * A)), rel=1e-12
+    )
+    assert x.electrode_hold_voltage_v == pytest.approx(0.012788, rel=1e-4)
+    assert x.stops.latch and not PAPER.stops.latch
+    held = biased.simulate(stamps, accel_mps2=pulse, start_ns=0)
+    assert len(held.contacts['x']) == 1  # no bounce either
+    after = stamps >= held.contacts['x'][0].base_ns + 100 * US
+    assert np.all(held.displacement_m[after, 0] == x.stop_m)
+    free = Sensor.from_values({'contact_restitution': 0.5}).simulate(
+        stamps, accel_mps2=pulse, start_ns=0
+    )
+    assert free.displacement_m[-100:, 0].max() < 0.9 * x.stop_m
+    # The live model holds it as well.
+    live = LiveSensor(biased.axes, start_ns=0)
+    live.command('accel', 0, (3000.0, 0.0, 0.0), now_ns=0)
+    live.command('accel', 1_000 * US, (0.0, 0.0, 0.0), now_ns=1_000 * US)
+    assert live.sample(5_000 * US).displacement_m[0] == x.stop_m
+    assert live.at_stop[0] == 1

@@ -22,6 +22,7 @@ _ROWS = (
     ('knudsen_number', 'gas film Knudsen number', ''),
     ('squeeze_number_at_f_n', 'squeeze number at f_n (<< 1)', ''),
     ('pull_in_voltage_v', 'pull-in voltage V_PI', 'V'),
+    ('electrode_hold_voltage_v', 'holds on the electrode above', 'V'),
     ('operating_displacement_m', 'operating point x_op at V', 'm'),
     ('effective_stiffness_n_per_m', 'k - k_e at V', 'N/m'),
     ('natural_frequency_hz', 'natural frequency f_n', 'Hz'),

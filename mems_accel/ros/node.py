@@ -330,6 +330,11 @@ class SensorNode(Node):
         self._worst_linearization = dict.fromkeys(self._axes, 0.0)
         model_values['clipped_samples'] = str(clipped)
         pulled_in = [name for name, a in self._axes.items() if a.operating_point.pulled_in]
+        held = [
+            name
+            for (name, a), side in zip(self._axes.items(), at_stop, strict=True)
+            if side > 0 and a.electrode_holds and name not in pulled_in
+        ]
         for name, axis in self._axes.items():
             point = axis.operating_point
             model_values[f'{name}.pull_in_voltage_v'] = f'{point.pull_in_voltage_v:.6g}'
@@ -340,6 +345,12 @@ class SensorNode(Node):
                 f'pull-in on {",".join(pulled_in)}: sense_voltage_v = '
                 f'{self._params.sense_voltage_v:g} V is at or above V_PI; the mass is held on '
                 'the electrode'
+            )
+        elif held:
+            model_level = _ERROR
+            model_text = (
+                f'{",".join(held)} held on the electrode: the sense voltage pulls harder than the '
+                'spring at the contact gap'
             )
         elif any(at_stop) or fresh_clips > 0:
             model_level = _WARN
