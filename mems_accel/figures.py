@@ -96,15 +96,20 @@ def spectrum_figure(run: Run, column: int, out: Path) -> Path:
     return _save(figure, out / f'{run.path.name}_{axis}_spectrum.png')
 
 
+def _replay_window(run: Run) -> tuple[Commands | None, Commands | None, int, int]:
+    """The run's commands, its first stamp and up to 60 ms of it [ns], to simulate again."""
+    accel = Commands(*run.accel) if run.accel else None
+    force = Commands(*run.force) if run.force else None
+    start = int(run.stamps_ns[0])
+    return accel, force, start, min(int(run.stamps_ns[-1]) - start, 60_000_000)
+
+
 def aliasing_figure(
     run: Run, column: int, out: Path, *, slow_hz: float = 1000.0, fast_hz: float = 1e6
 ) -> Path:
     """The 1 MHz truth against what a 1 kHz sample stream of the same run shows."""
     axis = AXES[column]
-    accel = Commands(*run.accel) if run.accel else None
-    force = Commands(*run.force) if run.force else None
-    start = int(run.stamps_ns[0])
-    span = min(int(run.stamps_ns[-1]) - start, 60_000_000)
+    accel, force, start, span = _replay_window(run)
     fast = start + np.arange(0, span, round(NS_PER_S / fast_hz), dtype=np.int64)
     slow = start + np.arange(0, span, round(NS_PER_S / slow_hz), dtype=np.int64)
     truth = run.sensor.simulate(fast, accel_mps2=accel, force_n=force, start_ns=start)
@@ -112,7 +117,7 @@ def aliasing_figure(
     figure, ax = plt.subplots(figsize=(7, 3.6))
     ax.plot(
         1e3 * (fast - start) / NS_PER_S,
-        truth.acceleration_mps2[:, column],
+        run.sensor.axes[axis].reading_mps2(truth.displacement_m[:, column]),  # no readout chain
         lw=0.5,
         label=f'{fast_hz:.0e} Hz: the truth',
     )
@@ -137,17 +142,14 @@ def front_end_figure(
 ) -> Path:
     """What a ``rate_hz`` stream reads through each readout front end, against the truth."""
     axis = AXES[column]
-    accel = Commands(*run.accel) if run.accel else None
-    force = Commands(*run.force) if run.force else None
-    start = int(run.stamps_ns[0])
-    span = min(int(run.stamps_ns[-1]) - start, 60_000_000)
+    accel, force, start, span = _replay_window(run)
     fast = start + np.arange(0, span, 1_000, dtype=np.int64)
     slow = start + np.arange(0, span, round(NS_PER_S / rate_hz), dtype=np.int64)
     truth = run.sensor.simulate(fast, accel_mps2=accel, force_n=force, start_ns=start)
     figure, ax = plt.subplots(figsize=(7, 3.6))
     ax.plot(
         1e3 * (fast - start) / NS_PER_S,
-        truth.acceleration_mps2[:, column],
+        run.sensor.axes[axis].reading_mps2(truth.displacement_m[:, column]),  # no readout chain
         lw=0.4,
         color='0.6',
         label='1 MHz: the truth',

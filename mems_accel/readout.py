@@ -21,7 +21,6 @@ same arithmetic and the same seeded streams, so they publish the same numbers.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -186,7 +185,7 @@ class Readout:
         return Readings(x, c, a)
 
     def _readings(self, axis: int, front_m: FloatArray) -> FloatArray:
-        """:meth:`_reading` over a column, vectorized (the same operations, in order)."""
+        """Bias, white noise, clipping and quantisation of a column of front-end outputs."""
         value = self._models[axis].reading_mps2(front_m) + self.settings.bias_mps2
         if self._white is not None:
             draw = self._white[axis].draw
@@ -217,22 +216,8 @@ class Readout:
             return mechanical_m, front_m
         return min(max(mechanical_m + noise, -travel), travel), front_m + front_noise
 
-    def _reading(self, axis: int, displacement_m: float) -> float:
-        value = self._models[axis].reading_mps2(displacement_m) + self.settings.bias_mps2
-        if self._white is not None:
-            value += self._sigma * self._white[axis].draw()
-        full = self.settings.full_scale_mps2
-        if not full:
-            return value
-        step = self.settings.step_mps2
-        if step:
-            half = 1 << (self.settings.adc_bits - 1)
-            code = min(max(round(value / step), -half), half - 1)
-            quantised = code * step
-            if code in (-half, half - 1) and abs(value - quantised) > 0.5 * step:
-                self.clipped += 1
-            return quantised
-        if abs(value) > full:
-            self.clipped += 1
-            return math.copysign(full, value)
-        return value
+    def _reading(self, axis: int, front_m: float) -> float:
+        """The reading of one sample: :meth:`_readings` of a one-sample column."""
+        if self._white is None and not self.settings.full_scale_mps2:
+            return self._models[axis].reading_mps2(front_m) + self.settings.bias_mps2
+        return float(self._readings(axis, np.array([front_m]))[0])
