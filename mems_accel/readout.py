@@ -217,7 +217,19 @@ class Readout:
         return min(max(mechanical_m + noise, -travel), travel), front_m + front_noise
 
     def _reading(self, axis: int, front_m: float) -> float:
-        """The reading of one sample: :meth:`_readings` of a one-sample column."""
-        if self._white is None and not self.settings.full_scale_mps2:
-            return self._models[axis].reading_mps2(front_m) + self.settings.bias_mps2
-        return float(self._readings(axis, np.array([front_m]))[0])
+        """:meth:`_readings` of one sample in plain floats: the node's hot path (numpy on one
+        element costs about 15 us an axis); a test holds the two paths equal."""
+        value = self._models[axis].reading_mps2(front_m) + self.settings.bias_mps2
+        if self._white is not None:
+            value += self._sigma * self._white[axis].draw()
+        full = self.settings.full_scale_mps2
+        if not full:
+            return value
+        step = self.settings.step_mps2
+        if not step:
+            self.clipped += abs(value) > full
+            return min(max(value, -full), full)
+        half = 1 << (self.settings.adc_bits - 1)
+        code = min(max(round(value / step), -half), half - 1)
+        self.clipped += code in (-half, half - 1) and abs(value - code * step) > 0.5 * step
+        return code * step
