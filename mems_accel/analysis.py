@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 import numpy as np
+from scipy.signal import welch
 
 from . import closed_form
 from .bags import CUSTOM_PARAMETERS, CUSTOM_REPLAY, BagError, BagReader
@@ -238,6 +239,8 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
             partial.append('no closed form for this input')
         result['partial'] = '; '.join(partial) or None
         result.update(_reading_error(run, column))
+        if given.kind == 'none':
+            result.update(_noise_floor(run, column))
         return result
     after = run.stamps_ns >= given.onset_ns
     t = (run.stamps_ns[after] - given.onset_ns) / NS_PER_S
@@ -377,6 +380,38 @@ def _reading_error(run: Run, column: int) -> dict[str, Value]:
     return {
         'imu_error_max_mps2': float(np.max(np.abs(error))),
         'imu_error_rms_mps2': float(np.sqrt(np.mean(error**2))),
+    }
+
+
+def _noise_floor(run: Run, column: int) -> dict[str, Value]:
+    """With no input, the Imu reading is the noise: its density and what the covariance said.
+
+    The density is the median of the one-sided Welch PSD between 1 % and 40 % of the sample
+    rate, or 30 % of a low-pass cutoff (flat for white noise; with the order-zero readout the
+    noise above Nyquist folds in and raises it).
+    """
+    unknown: dict[str, Value] = {
+        'imu_noise_density_mps2_per_rthz': None,
+        'imu_noise_rms_expected_mps2': None,
+    }
+    stamps = run.reading_stamps_ns
+    if stamps.size < 256:
+        return unknown
+    period = float(np.median(np.diff(stamps))) / NS_PER_S
+    rate = 1.0 / period
+    reading = run.reading_mps2[:, column] - np.mean(run.reading_mps2[:, column])
+    f, pxx = welch(reading, fs=rate, nperseg=min(1024, reading.size // 4))
+    top = 0.4 * rate
+    params = run.sensor.params
+    if params.readout_filter in ('lowpass1', 'lowpass2'):
+        top = min(top, 0.3 * params.readout_cutoff_hz)  # the passband of the filter
+    band = (f >= 0.01 * rate) & (f <= top)
+    if np.count_nonzero(band) < 3:
+        return unknown
+    expected = run.sensor.readout(rate_hz=rate).covariance[4 * column]
+    return {
+        'imu_noise_density_mps2_per_rthz': float(math.sqrt(np.median(pxx[band]))),
+        'imu_noise_rms_expected_mps2': math.sqrt(expected),
     }
 
 

@@ -177,3 +177,29 @@ def test_impact_speed_of_every_contact(tmp_path: Path) -> None:
     v = math.sqrt(2 * (m * 3000.0 * d - 0.5 * k * d * d) / m)
     assert speeds[0] == pytest.approx(v, rel=1e-9)
     assert speeds[1] < speeds[0]
+
+
+def test_noise_floor_folds_without_an_anti_alias_filter(tmp_path: Path) -> None:
+    # No input, Brownian noise in air, 1 kHz output. Order zero: the 0.59 m/s^2 rms of the
+    # whole band folds into 0..500 Hz (density sqrt(0.59^2 / 500) = 0.026, 4x the physics);
+    # behind a 100 Hz Butterworth the floor is the thermal sqrt(4 kB T b)/m = 6.2e-3.
+    ok('scenario', 'free_drift', '--out', tmp_path / 'drift', '--duration', '20')
+    noisy = ['--set', 'brownian_noise=true', '--set', 'damping_n_s_per_m=1e-6']
+    model = Sensor.from_values({'damping_n_s_per_m': 1e-6}).axes['x']
+    found = {}
+    for kind in ('none', 'lowpass2'):
+        front = ['--set', f'readout_filter={kind}', '--set', 'readout_cutoff_hz=100']
+        ok('replay', tmp_path / 'drift', '--out', tmp_path / kind, *noisy, *front)
+        (found[kind],) = (axes['x'] for axes in _axes(tmp_path / kind))
+    for entry in found.values():
+        assert entry['input'] == 'none'
+        assert entry['imu_error_rms_mps2'] == pytest.approx(
+            entry['imu_noise_rms_expected_mps2'], rel=0.05
+        )
+    full_band = found['none']['imu_noise_rms_expected_mps2']
+    assert found['none']['imu_noise_density_mps2_per_rthz'] == pytest.approx(
+        full_band / math.sqrt(500.0), rel=0.1
+    )
+    assert found['lowpass2']['imu_noise_density_mps2_per_rthz'] == pytest.approx(
+        model.brownian_noise_mps2_per_rthz, rel=0.1
+    )
