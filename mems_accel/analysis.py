@@ -83,7 +83,8 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
             notes.append("parameters differ from the bag's: " + ', '.join(differ))
     if stamps.size < 8:
         raise BagError(f'{path}: only {stamps.size} displacement samples: too short to analyze')
-    beyond = _beyond_the_paper(params)
+    sensor = Sensor(params)
+    beyond = _beyond_the_paper(sensor)
     if beyond:
         notes.append('active beyond the paper (closed forms are of the plain model): ' + beyond)
     try:
@@ -94,7 +95,7 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
         accel = force = None  # a bag of outputs only: the input is unknown
     return Run(
         path,
-        Sensor(params),
+        sensor,
         stamps,
         rows,
         reading_stamps,
@@ -107,11 +108,13 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
     )
 
 
-def _beyond_the_paper(params: SensorParams) -> str:
+def _beyond_the_paper(sensor: Sensor) -> str:
     """The effects switched on that the paper's closed forms do not include, in words."""
+    params = sensor.params
+    damped = any(axis.damping_n_s_per_m > 0.0 for axis in sensor.axes.values())
     active = [
         ('sense voltage', params.sense_voltage_v > 0.0),
-        ('Brownian noise', params.brownian_noise and params.damping_n_s_per_m > 0.0),
+        ('Brownian noise', params.brownian_noise and damped),
         ('readout filter', params.readout_filter != 'none'),
         ('readout noise', params.readout_noise_mps2_per_rthz > 0.0),
         ('readout bias', params.readout_bias_mps2 != 0.0),

@@ -8,8 +8,7 @@ import numpy as np
 
 from . import closed_form, gas
 from .constants import AXES, BOLTZMANN_J_PER_K, STANDARD_GRAVITY_MPS2
-from .filters import FrontEnd
-from .model import AxisModel, build_axes, spring_stiffness_n_per_m
+from .model import AxisModel, build_axes, gas_film, spring_stiffness_n_per_m
 from .params import SensorParams
 from .readout import ReadoutSettings
 from .sensor import Sensor
@@ -24,7 +23,7 @@ def axis_figures(
 
     ``rate_hz``: the output rate, for the integrate-and-dump front end's gain.
     """
-    front = FrontEnd(params.readout_filter, params.readout_cutoff_hz)
+    front = ReadoutSettings.of(params).front
     osc = model.oscillator
     zeta = osc.damping_ratio
     wn = osc.natural_frequency_rad_per_s
@@ -91,12 +90,7 @@ def _gas_figures(params: SensorParams, model: AxisModel) -> dict[str, Figure]:
     """Knudsen number, slip viscosity and squeeze number of the sense-gap film."""
     if model.damping_source != 'squeeze_film':
         return {}
-    knudsen = gas.knudsen_number(
-        mean_free_path_m=params.gas_mean_free_path_m,
-        pressure_pa=params.ambient_pressure_pa,
-        gap_m=model.rest_gap_m,
-    )
-    viscosity = gas.effective_viscosity_pa_s(params.gas_viscosity_pa_s, knudsen)
+    knudsen, viscosity = gas_film(params, gap_m=model.rest_gap_m)
     return {
         'ambient_pressure_pa': params.ambient_pressure_pa,
         'knudsen_number': None if math.isinf(knudsen) else knudsen,

@@ -25,7 +25,6 @@ import numpy as np
 
 from .constants import AXES
 from .dynamics import NS_PER_S
-from .filters import FilterObserver
 from .inputs import InputSegments, hold_commands
 from .model import AxisModel
 from .params import InputHold
@@ -358,15 +357,8 @@ class LiveSensor:
                     segments[axis],
                     self._anchor_ns,
                     self._anchor_states[axis],
-                    observer=(
-                        FilterObserver(
-                            self.axes[axis].oscillator,
-                            front,
-                            self._anchor_filters[axis],
-                            self._anchor_ns,
-                        )
-                        if front.order
-                        else None
+                    observer=self.axes[axis].front_end_observer(
+                        front, self._anchor_ns, self._anchor_filters[axis]
                     ),
                 )
                 for axis in AXES

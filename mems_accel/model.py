@@ -124,11 +124,17 @@ class AxisModel:
         distance = abs(displacement_m - point.displacement_m)
         return 1.5 * ratio * distance / (self.rest_gap_m - point.displacement_m)
 
-    def front_end_observer(self, front: FrontEnd, start_ns: int) -> FilterObserver | None:
-        """A readout filter at rest on :attr:`rest_state` at ``start_ns`` (None: no filter)."""
+    def front_end_observer(
+        self, front: FrontEnd, start_ns: int, state: tuple[float, ...] | None = None
+    ) -> FilterObserver | None:
+        """A readout filter in ``state`` at ``start_ns`` (None: no filter).
+
+        By default at rest on :attr:`rest_state`.
+        """
         if not front.order:
             return None
-        state = front.rest_state(self.rest_state.x_m)
+        if state is None:
+            state = front.rest_state(self.rest_state.x_m)
         return FilterObserver(self.oscillator, front, state, start_ns)
 
     def with_bias(self, segments: InputSegments, start_ns: int) -> InputSegments:
@@ -290,22 +296,24 @@ def _axis(params: SensorParams, axis: str, mass: float, area: float) -> AxisMode
     )
 
 
-def squeeze_film_damping(params: SensorParams, *, gap_m: float, area_m2: float) -> float:
-    """Squeeze-film b of a square electrode plate of ``area_m2`` at ``gap_m`` [N s/m].
+def gas_film(params: SensorParams, *, gap_m: float) -> tuple[float, float]:
+    """Knudsen number and slip viscosity [Pa s] of the gas in a gap [m] (:mod:`.gas`).
 
-    The gas is at ``ambient_pressure_pa``, with Veijola's slip correction (:mod:`.gas`).
+    The gas is at ``ambient_pressure_pa``, with Veijola's slip correction.
     """
     knudsen = gas.knudsen_number(
         mean_free_path_m=params.gas_mean_free_path_m,
         pressure_pa=params.ambient_pressure_pa,
         gap_m=gap_m,
     )
+    return knudsen, gas.effective_viscosity_pa_s(params.gas_viscosity_pa_s, knudsen)
+
+
+def squeeze_film_damping(params: SensorParams, *, gap_m: float, area_m2: float) -> float:
+    """Squeeze-film b of a square electrode plate of ``area_m2`` at ``gap_m`` [N s/m]."""
     side = math.sqrt(area_m2)
     return gas.squeeze_film_damping_n_s_per_m(
-        viscosity_pa_s=gas.effective_viscosity_pa_s(params.gas_viscosity_pa_s, knudsen),
-        width_m=side,
-        length_m=side,
-        gap_m=gap_m,
+        viscosity_pa_s=gas_film(params, gap_m=gap_m)[1], width_m=side, length_m=side, gap_m=gap_m
     )
 
 

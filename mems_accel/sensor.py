@@ -130,6 +130,11 @@ class Sensor:
         (:attr:`AxisModel.rest_state`, :meth:`AxisModel.with_bias`).
         """
         segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
+        return self._prepare(segments, start_ns=start_ns, end_ns=end_ns)
+
+    def _prepare(
+        self, segments: dict[str, InputSegments], *, start_ns: int, end_ns: int
+    ) -> dict[str, PreparedAxis]:
         front = ReadoutSettings.of(self.params).front
         return {
             axis: PreparedAxis(
@@ -172,15 +177,13 @@ class Sensor:
         stamps = stamps.astype(np.int64)
         if stamps.size and np.any(np.diff(stamps) < 0):
             raise CommandError('output stamps must not decrease')
+        segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
         if start_ns is None:
-            segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
             firsts = [int(s.start_ns[0]) for s in segments.values() if s.start_ns.size]
             firsts += [int(stamps.min())] if stamps.size else []
             start_ns = min(firsts, default=0)
         end_ns = int(stamps.max()) if stamps.size else start_ns
-        prepared = self.prepare(
-            accel_mps2=accel_mps2, force_n=force_n, hold=hold, start_ns=start_ns, end_ns=end_ns
-        )
+        prepared = self._prepare(segments, start_ns=start_ns, end_ns=end_ns)
         x = np.zeros((stamps.size, len(AXES)))
         v = np.zeros_like(x)
         for column, axis in enumerate(AXES):

@@ -203,3 +203,22 @@ def test_noise_floor_folds_without_an_anti_alias_filter(tmp_path: Path) -> None:
     assert found['lowpass2']['imu_noise_density_mps2_per_rthz'] == pytest.approx(
         model.brownian_noise_mps2_per_rthz, rel=0.1
     )
+
+
+def test_note_names_the_effects_beyond_the_paper(tmp_path: Path) -> None:
+    # Squeeze-film damping gives b > 0 with damping_n_s_per_m = 0: the noise is still named.
+    ok('scenario', 'free_drift', '--out', tmp_path / 'drift', '--duration', '0.05')
+    film = ['--set', 'damping_model=squeeze_film', '--set', 'brownian_noise=true']
+    ok(
+        'replay',
+        tmp_path / 'drift',
+        '--out',
+        tmp_path / 'out',
+        *film,
+        '--set',
+        'adc_bits=12',
+        '--set',
+        'adc_full_scale_mps2=50',
+    )
+    (x,) = (axes['x'] for axes in _axes(tmp_path / 'out'))
+    assert 'beyond the paper' in x['partial'] and 'Brownian noise, ADC' in x['partial']
