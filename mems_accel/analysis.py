@@ -23,8 +23,10 @@ from .bags import CUSTOM_PARAMETERS, CUSTOM_REPLAY, BagError, BagReader
 from .constants import AXES
 from .dynamics import NS_PER_S, FloatArray
 from .inputs import IntArray
+from .names import ROOT
 from .params import SensorParams
-from .replay import read_commands
+from .replay import commands_of
+from .ros.messages import COMMAND_TYPES, OUTPUT_TYPES
 from .sensor import Sensor
 
 InputClass = Literal['step', 'ramp', 'sine', 'other', 'none']
@@ -50,8 +52,13 @@ class Run:
     contact_events: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
 
-def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
+def load_run(
+    path: str | Path, *, params: SensorParams | None = None, namespace: str = ROOT
+) -> Run:
     """Read an output bag (``replay``, ``record`` or ``ros2 bag record`` of the node).
+
+    The node's topics are found under ``namespace`` (fully qualified, or relative in bags of
+    earlier versions); a bag of outputs without commands has an unknown input.
 
     Raises
     ------
@@ -60,15 +67,22 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
     """
     path = Path(path)
     with BagReader(path) as reader:
-        if 'displacement' not in reader.topics:
-            raise BagError(f'{path}: no displacement topic: not an output bag')
+        found = reader.match(OUTPUT_TYPES, namespace=namespace)
+        if 'displacement' not in found:
+            what = reader.describe(['displacement'], namespace=namespace)
+            raise BagError(f'{path}: not an output bag: {what}')
         stored = reader.custom(CUSTOM_PARAMETERS)
         replay_info = reader.custom(CUSTOM_REPLAY) or {}
-        stamps, rows = _vectors(reader, 'displacement')
+        stamps, rows = _vectors(reader, found['displacement'], 'vector')
         reading_stamps, reading = (
-            _vectors(reader, 'imu/data_raw')
-            if 'imu/data_raw' in reader.topics
+            _vectors(reader, found['imu/data_raw'], 'linear_acceleration')
+            if 'imu/data_raw' in found
             else (np.zeros(0, np.int64), np.zeros((0, 3)))
+        )
+        log = (
+            commands_of(reader, namespace=namespace)
+            if reader.match(COMMAND_TYPES, namespace=namespace)
+            else None  # a bag of outputs only: the input is unknown
         )
     notes: list[str] = []
     stored = None if stored is None else {k: v for k, v in stored.items() if k != 'frame_id'}
@@ -87,12 +101,8 @@ def load_run(path: str | Path, *, params: SensorParams | None = None) -> Run:
     beyond = _beyond_the_paper(sensor)
     if beyond:
         notes.append('active beyond the paper (closed forms are of the plain model): ' + beyond)
-    try:
-        log = read_commands(path)
-        accel = log.streams.get('accel_cmd')
-        force = log.streams.get('force_cmd')
-    except BagError:
-        accel = force = None  # a bag of outputs only: the input is unknown
+    accel = None if log is None else log.streams.get('accel_cmd')
+    force = None if log is None else log.streams.get('force_cmd')
     return Run(
         path,
         sensor,
@@ -123,10 +133,11 @@ def _beyond_the_paper(sensor: Sensor) -> str:
     return ', '.join(name for name, on in active if on)
 
 
-def _vectors(reader: BagReader, topic: str) -> tuple[IntArray, FloatArray]:
+def _vectors(reader: BagReader, topic: str, field: str) -> tuple[IntArray, FloatArray]:
+    """Stamps [int ns] and the Vector3 ``field`` of every message of ``topic``, stamp-sorted."""
     stamps, rows = [], []
     for _, stamp, message in reader.messages([topic]):
-        vector = message.linear_acceleration if topic == 'imu/data_raw' else message.vector
+        vector = getattr(message, field)
         stamps.append(stamp)
         rows.append((vector.x, vector.y, vector.z))
     order = np.argsort(np.array(stamps, dtype=np.int64), kind='stable')

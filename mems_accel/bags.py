@@ -1,9 +1,15 @@
 """The one module that touches bags: rosbag2 directories written and read with rosbags.
 
-Bags are written to a ``<out>.partial`` sibling and renamed to ``<out>`` only when complete, so
-an interrupted or failed write never leaves output that looks finished. Every connection
-offers reliable, volatile, keep-last QoS (what ``ros2 bag play`` then offers), and the
-serialization is CDR with the message definitions of ROS 2 Jazzy (type hashes included).
+Bags are written as ``<out>.partial/<name>`` and moved to ``<out>`` only when complete, so an
+interrupted or failed write never leaves output that looks finished, and the data file has its
+final name (``<name>.mcap``) from the start. What is written follows rosbag2 Jazzy: fully
+qualified topic names, reliable, volatile, keep-last QoS offered (what ``ros2 bag play`` then
+offers), CDR with the message definitions of ROS 2 Jazzy, the RIHS01 type hash in the metadata
+and (MCAP) as each channel's ``topic_type_hash``, and ``ros_distro: jazzy``.
+
+Readers see a topic only when it holds messages (an empty topic is absent), and find the
+node's topics by name under a namespace (:meth:`BagReader.match`), fully qualified as rosbag2
+writes them or relative as bags of earlier mems_accel versions have them.
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Iterable, Iterator, Mapping
+from io import BytesIO
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Final, Literal
@@ -24,9 +31,13 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
 from .errors import MemsAccelError
+from .names import ROOT, namespace_of, qualify
+from .names import namespace as normalized
 
 Storage = Literal['mcap', 'sqlite3']
 TYPESTORE: Final = get_typestore(Stores.ROS2_JAZZY)
@@ -50,8 +61,68 @@ RELIABLE: Final = Qos(
 _PLUGINS: Final = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 
+#: What rosbag2 of ROS 2 Jazzy writes as ``ros_distro``; rosbags writes its own name.
+ROS_DISTRO: Final = 'jazzy'
+
+
 class BagError(MemsAccelError):
     """A bag is missing, corrupt, lacks what is needed, or cannot be written."""
+
+
+def _as_jazzy(metadata: str) -> str:
+    """The serialized bag metadata with rosbag2 Jazzy's ``ros_distro``."""
+    return metadata.replace('ros_distro: rosbags', f'ros_distro: {ROS_DISTRO}')
+
+
+class _McapStorage(McapWriter):
+    """rosbags' MCAP storage, with the channel metadata and distro rosbag2 Jazzy writes.
+
+    rosbag2 Jazzy's channels carry ``topic_type_hash`` (the RIHS01 hash) beside
+    ``offered_qos_profiles``; the channel record is built here as rosbags builds it, plus that key
+    (rosbags 0.11's layout; requirements.txt pins the version).
+    """
+
+    def add_connection(self, connection: Any, offered_qos_profiles: str) -> None:
+        metadata = BytesIO()
+        for key, value in (
+            ('offered_qos_profiles', offered_qos_profiles),
+            ('topic_type_hash', connection.digest),
+        ):
+            write_string(metadata, key)
+            write_string(metadata, value)
+        channel = Channel(
+            connection.id,
+            connection.msgtype,
+            connection.topic,
+            connection.ext.serialization_format,
+            metadata.getvalue(),
+        )
+        self.channels.append(channel)
+        self.channel_stats[connection.id] = 0
+        write_channel(self.chunk.bio, channel, self.schemas)
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, _as_jazzy(metadata))
+
+
+class _Sqlite3Storage(Sqlite3Writer):
+    """rosbags' sqlite3 storage, with the distro rosbag2 Jazzy writes in its metadata table."""
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, _as_jazzy(metadata))
+
+
+class _Rosbag2Writer(Writer):
+    """rosbags' writer, finished as rosbag2 Jazzy finishes a bag (``ros_distro: jazzy``)."""
+
+    STORAGE_PLUGINS = {  # noqa: RUF012 (rosbags declares it an instance attribute)
+        StoragePlugin.MCAP: _McapStorage,
+        StoragePlugin.SQLITE3: _Sqlite3Storage,
+    }
+
+    def close(self) -> None:
+        super().close()
+        self.metapath.write_text(_as_jazzy(self.metapath.read_text('utf-8')), 'utf-8')
 
 
 def serialize(message: Any, msgtype: str) -> bytes:
@@ -74,9 +145,12 @@ class BagWriter:
     storage
         ``'mcap'`` (default) or ``'sqlite3'``.
     force
-        Replace an existing ``path`` (only once the new bag is complete).
+        Replace an existing ``path`` (only once the new bag is complete), and the debris
+        ``<path>.partial`` of an interrupted write.
     custom
         Custom data: key -> JSON-serializable value.
+
+    Topic names are stored as given: the tools give fully qualified names (:func:`qualify`).
     """
 
     def __init__(
@@ -92,10 +166,17 @@ class BagWriter:
             raise BagError(f'{self.path}: exists (use --force to replace it)')
         if storage not in _PLUGINS:
             raise BagError(f'storage {storage!r} is not one of mcap, sqlite3')
+        #: Holds the bag while it is written: ``<path>.partial/<name>``.
         self._partial = self.path.with_name(self.path.name + '.partial')
         if self._partial.exists():
+            if not force:
+                raise BagError(
+                    f'{self._partial}: left by an interrupted write (remove it, or use --force)'
+                )
             shutil.rmtree(self._partial)
-        self._writer = Writer(self._partial, version=9, storage_plugin=_PLUGINS[storage])
+        self._writer = _Rosbag2Writer(
+            self._partial / self.path.name, version=9, storage_plugin=_PLUGINS[storage]
+        )
         self._connections: dict[str, Any] = {}
         self._custom = dict(custom or {})
         self._open = False
@@ -105,10 +186,14 @@ class BagWriter:
             self._writer.open()
         except (WriterError, OSError) as error:
             raise BagError(f'{self.path}: cannot write: {error}') from None
-        for key, value in self._custom.items():
-            self._writer.set_custom_data(key, json.dumps(value, sort_keys=True))
         self._open = True
+        for key, value in self._custom.items():
+            self.set_custom(key, value)
         return self
+
+    def set_custom(self, key: str, value: object) -> None:
+        """Set (or replace) one custom-data entry; any time before the bag is closed."""
+        self._writer.set_custom_data(key, json.dumps(value, sort_keys=True))
 
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Declare a topic of type ``msgtype`` (reliable QoS offered)."""
@@ -152,7 +237,8 @@ class BagWriter:
             return
         if self.path.exists():
             shutil.rmtree(self.path)
-        self._partial.rename(self.path)
+        (self._partial / self.path.name).rename(self.path)
+        self._partial.rmdir()
 
 
 class BagReader:
@@ -188,8 +274,48 @@ class BagReader:
 
     @property
     def topics(self) -> dict[str, str]:
-        """Topic -> message type."""
-        return {c.topic: c.msgtype for c in self._reader.connections}
+        """Topic -> message type, of the topics that hold messages (an empty one is absent)."""
+        counts: dict[str, int] = {}
+        for connection in self._reader.connections:
+            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
+        return {c.topic: c.msgtype for c in self._reader.connections if counts[c.topic]}
+
+    def match(self, names: Iterable[str], *, namespace: str = ROOT) -> dict[str, str]:
+        """The bag's topic for each of the node's relative ``names`` under ``namespace``.
+
+        A name matches the fully qualified ``/<namespace>/<name>`` (what rosbag2 writes) or the
+        same without its leading slash (bags of earlier mems_accel versions). Names the bag does
+        not have are left out.
+
+        Raises
+        ------
+        BagError
+            Two topics of the bag match one name.
+        """
+        topics = self.topics
+        namespace = normalized(namespace)
+        found: dict[str, str] = {}
+        for name in names:
+            wanted = qualify(name, namespace)
+            hits = sorted(t for t in topics if '/' + t.lstrip('/') == wanted)
+            if len(hits) > 1:
+                listed = ', '.join(hits)
+                raise BagError(f'{self.path}: {wanted} is ambiguous: the bag has {listed}')
+            if hits:
+                found[name] = hits[0]
+        return found
+
+    def describe(self, names: Iterable[str], *, namespace: str = ROOT) -> str:
+        """What the bag has, for a message that says none of ``names`` is under ``namespace``."""
+        names = list(names)
+        namespace = normalized(namespace)
+        topics = sorted(self.topics)
+        spaces = {namespace_of(topic, name) for topic in topics for name in names}
+        others = sorted(ns for ns in spaces if ns is not None and ns != namespace)
+        hint = f'; try --namespace {" or ".join(others)}' if others else ''
+        return (
+            f'no {" or ".join(names)} under {namespace} (has: {", ".join(topics) or "none"}){hint}'
+        )
 
     @property
     def start_ns(self) -> int:
@@ -217,6 +343,8 @@ class BagReader:
         """(topic, bag time [int ns], CDR bytes) of the given topics, in bag-time order."""
         wanted = set(topics)
         connections = [c for c in self._reader.connections if c.topic in wanted]
+        if not connections:
+            return  # (rosbags reads every topic when given none)
         try:
             for connection, stamp, data in self._reader.messages(connections=connections):
                 yield connection.topic, int(stamp), data

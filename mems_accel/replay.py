@@ -30,6 +30,8 @@ from .bags import (
 from .constants import AXES
 from .dynamics import NS_PER_S
 from .inputs import IntArray
+from .names import ROOT, qualify
+from .names import namespace as normalized
 from .params import NodeSettings, SensorParams
 from .readout import Readout
 from .ros.messages import (
@@ -50,13 +52,18 @@ MAX_EVENTS: Final = 1000
 
 @dataclass(frozen=True)
 class CommandLog:
-    """The commands of a bag: per command topic, stamps [int ns], values (N, 3), raw bytes."""
+    """The commands of a bag, keyed by the node's relative topic name (``accel_cmd``).
+
+    ``streams``: per topic, stamps [int ns] and values (N, 3); ``raw``: (topic, bag time
+    [int ns], CDR bytes) in bag order; ``namespace``: where the bag's topics were found.
+    """
 
     streams: dict[str, tuple[IntArray, np.ndarray]]
     raw: list[tuple[str, int, bytes]]
     start_ns: int
     end_ns: int
     scenario: object
+    namespace: str = ROOT
 
 
 @dataclass(frozen=True)
@@ -69,57 +76,58 @@ class ReplaySummary:
     contacts: dict[str, int]
 
 
-def read_commands(path: str | Path) -> CommandLog:
-    """Every command in a bag, with its header stamp.
+def read_commands(path: str | Path, *, namespace: str = ROOT) -> CommandLog:
+    """Every command in a bag under ``namespace``, with its header stamp.
 
     Raises
     ------
     BagError
-        No command topic, a command topic of another type, or a corrupt bag.
+        No command topic under the namespace, a command topic of another type, or a corrupt
+        bag.
     """
     with BagReader(path) as reader:
-        topics = reader.topics
-        present = [topic for topic in COMMAND_TYPES if topic in topics]
-        if not present:
-            raise BagError(
-                f'{path}: no accel_cmd or force_cmd topic (has: '
-                f'{", ".join(sorted(topics)) or "none"})'
-            )
-        for topic in present:
-            if topics[topic] != COMMAND_TYPES[topic]:
-                raise BagError(
-                    f'{path}: {topic} is {topics[topic]}, expected {COMMAND_TYPES[topic]}'
-                )
-        stamps: dict[str, list[int]] = {topic: [] for topic in present}
-        values: dict[str, list[tuple[float, float, float]]] = {topic: [] for topic in present}
-        raw: list[tuple[str, int, bytes]] = []
-        for topic, stamp, data in reader.raw(present):
-            try:
-                message = deserialize(data, topics[topic])
-            except Exception as error:
-                raise BagError(f'{path}: corrupt message on {topic}: {error}') from None
-            command = read_command(topic, message)
-            stamps[topic].append(command.stamp_ns or stamp)
-            values[topic].append(command.values)
-            raw.append((topic, stamp, bytes(data)))
-        if not raw:
-            raise BagError(f'{path}: the command topics hold no message')
-        streams = {
-            topic: (
-                np.array(stamps[topic], dtype=np.int64),
-                np.array(values[topic]).reshape(-1, 3),
-            )
-            for topic in present
-        }
-        first = min(int(s.min()) for s, _ in streams.values() if s.size)
-        last = max(int(s.max()) for s, _ in streams.values() if s.size)
-        return CommandLog(
-            streams,
-            raw,
-            min(first, reader.start_ns),
-            max(last, reader.end_ns),
-            reader.custom(CUSTOM_SCENARIO),
-        )
+        return commands_of(reader, namespace=namespace)
+
+
+def commands_of(reader: BagReader, *, namespace: str = ROOT) -> CommandLog:
+    """The commands of an open bag under ``namespace`` (see :func:`read_commands`)."""
+    path = reader.path
+    namespace = normalized(namespace)
+    topics = reader.topics
+    present = reader.match(COMMAND_TYPES, namespace=namespace)
+    if not present:
+        raise BagError(f'{path}: {reader.describe(COMMAND_TYPES, namespace=namespace)}')
+    for name, topic in present.items():
+        if topics[topic] != COMMAND_TYPES[name]:
+            raise BagError(f'{path}: {topic} is {topics[topic]}, expected {COMMAND_TYPES[name]}')
+    names = {topic: name for name, topic in present.items()}
+    stamps: dict[str, list[int]] = {name: [] for name in present}
+    values: dict[str, list[tuple[float, float, float]]] = {name: [] for name in present}
+    raw: list[tuple[str, int, bytes]] = []
+    for topic, stamp, data in reader.raw(names):
+        name = names[topic]
+        try:
+            message = deserialize(data, topics[topic])
+        except Exception as error:
+            raise BagError(f'{path}: corrupt message on {topic}: {error}') from None
+        command = read_command(name, message)
+        stamps[name].append(command.stamp_ns or stamp)
+        values[name].append(command.values)
+        raw.append((name, stamp, bytes(data)))
+    streams = {
+        name: (np.array(stamps[name], dtype=np.int64), np.array(values[name]).reshape(-1, 3))
+        for name in present
+    }
+    first = min(int(s.min()) for s, _ in streams.values())
+    last = max(int(s.max()) for s, _ in streams.values())
+    return CommandLog(
+        streams,
+        raw,
+        min(first, reader.start_ns),
+        max(last, reader.end_ns),
+        reader.custom(CUSTOM_SCENARIO),
+        namespace,
+    )
 
 
 def grid(start_ns: int, end_ns: int, rate_hz: float) -> IntArray:
@@ -151,9 +159,14 @@ def replay(
     storage: Storage = 'mcap',
     force: bool = False,
     progress: Callable[[float], None] | None = None,
+    namespace: str = ROOT,
 ) -> ReplaySummary:
-    """Replay the commands of ``in_path`` through the model into ``out_path``."""
-    log = read_commands(in_path)
+    """Replay the commands of ``in_path`` through the model into ``out_path``.
+
+    The commands are found under ``namespace`` and every topic is written fully qualified under
+    it (``/accel_cmd``, ``/imu1/displacement``), as the node there would publish it.
+    """
+    log = read_commands(in_path, namespace=namespace)
     rate = rate_hz or settings.output_rate_hz
     sensor = Sensor(params)
     prepared = prepare(sensor, log)
@@ -177,19 +190,20 @@ def replay(
     commands = sorted(log.raw, key=lambda item: item[1])
     next_command = 0
     with BagWriter(out_path, storage=storage, force=force, custom=custom) as bag:
+        name = {t: qualify(t, namespace) for t in (*OUTPUT_TYPES, *log.streams)}
         for topic, kind in {**OUTPUT_TYPES, **{t: COMMAND_TYPES[t] for t in log.streams}}.items():
-            bag.add_topic(topic, kind)
+            bag.add_topic(name[topic], kind)
         for first in range(0, stamps.size, CHUNK):
             chunk = stamps[first : first + CHUNK]
             while next_command < len(commands) and commands[next_command][1] <= chunk[-1]:
                 topic, stamp, data = commands[next_command]
-                bag.write(topic, stamp, data)
+                bag.write(name[topic], stamp, data)
                 next_command += 1
-            _write_outputs(bag, readout, prepared, chunk, settings.frame_id)
+            _write_outputs(bag, readout, prepared, chunk, settings.frame_id, name)
             if progress is not None:
                 progress(min(1.0, (first + chunk.size) / stamps.size))
         for topic, stamp, data in commands[next_command:]:
-            bag.write(topic, stamp, data)
+            bag.write(name[topic], stamp, data)
     return ReplaySummary(
         int(stamps.size),
         log.start_ns,
@@ -204,6 +218,7 @@ def _write_outputs(
     prepared: dict[str, PreparedAxis],
     stamps: IntArray,
     frame_id: str,
+    name: dict[str, str],
 ) -> None:
     x = np.column_stack([prepared[axis].evaluate(stamps)[0] for axis in AXES])
     out = readout.block(stamps, x, front_end(prepared, stamps))
@@ -217,7 +232,7 @@ def _write_outputs(
     )
     stamp_list = stamps.tolist()
     for topic, (blob, size) in payloads.items():
-        bag.write_many(topic, stamp_list, split_payloads(blob, size))
+        bag.write_many(name[topic], stamp_list, split_payloads(blob, size))
 
 
 def event_record(event: ContactEvent) -> dict[str, float | int]:

@@ -121,7 +121,7 @@ def test_mismatched_parameters_are_marked(bags: dict[str, Path], tmp_path: Path)
 @pytest.mark.parametrize(
     ('which', 'reason'),
     [
-        ('commands', 'no displacement topic: not an output bag'),
+        ('commands', 'not an output bag: no displacement under / (has: /accel_cmd)'),
         ('missing', 'no such bag'),
     ],
 )

@@ -12,7 +12,13 @@ import pytest
 import yaml
 
 from mems_accel import Sensor
-from mems_accel.bags import CUSTOM_PARAMETERS, CUSTOM_SCENARIO, BagError, BagReader
+from mems_accel.bags import (
+    CUSTOM_PARAMETERS,
+    CUSTOM_SCENARIO,
+    BagError,
+    BagReader,
+    BagWriter,
+)
 from mems_accel.closed_form import ramp_response_m, step_response_m
 from mems_accel.constants import STANDARD_GRAVITY_MPS2
 from mems_accel.replay import read_commands
@@ -35,11 +41,11 @@ def ok(tool: str, *args: str) -> str:
     return done.stdout
 
 
-def outputs(path: Path, topic: str = 'displacement') -> tuple[np.ndarray, np.ndarray]:
+def outputs(path: Path, topic: str = '/displacement') -> tuple[np.ndarray, np.ndarray]:
     stamps, rows = [], []
     with BagReader(path) as reader:
         for _, stamp, message in reader.messages([topic]):
-            vector = message.linear_acceleration if topic == 'imu/data_raw' else message.vector
+            vector = message.linear_acceleration if topic == '/imu/data_raw' else message.vector
             header = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
             assert header == stamp  # bag time = header stamp
             stamps.append(stamp)
@@ -148,8 +154,13 @@ def test_replay_matches_the_closed_forms(tmp_path: Path) -> None:
     with BagReader(out) as reader:
         assert reader.custom(CUSTOM_PARAMETERS)['damping_n_s_per_m'] == 0.0
         assert reader.custom(CUSTOM_SCENARIO)['name'] == 'step'
-        assert set(reader.topics) == {'displacement', 'capacitance', 'imu/data_raw', 'accel_cmd'}
-    _, reading = outputs(out, 'imu/data_raw')
+        assert set(reader.topics) == {
+            '/displacement',
+            '/capacitance',
+            '/imu/data_raw',
+            '/accel_cmd',
+        }
+    _, reading = outputs(out, '/imu/data_raw')
     np.testing.assert_allclose(reading[:, 0], K / M * x[:, 0], rtol=1e-12)
 
     damped = tmp_path / 'damped'
@@ -176,12 +187,30 @@ def test_replay_matches_the_closed_forms(tmp_path: Path) -> None:
     assert np.max(np.abs(x[:, 0] - expected)) < 1e-6 * amplitude
 
 
+@pytest.fixture(scope='module')
+def sources(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Bags the bad-input cases read (made once): a step, a corrupt one, outputs only."""
+    root = tmp_path_factory.mktemp('sources')
+    step = root / 'step'
+    ok('scenario', 'step', '--out', step, '--duration', '0.02')
+    corrupt = root / 'corrupt'
+    ok('scenario', 'step', '--out', corrupt, '--duration', '0.02')
+    (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: {version: [}')
+    replayed = root / 'replayed'
+    ok('replay', step, '--out', replayed)
+    with BagReader(replayed) as reader, BagWriter(root / 'only') as writer:
+        writer.add_topic('/displacement', reader.topics['/displacement'])
+        for topic, stamp, data in reader.raw(['/displacement']):
+            writer.write(topic, stamp, data)
+    return {'corrupt': corrupt, 'step': step, 'outputs_only': root / 'only'}
+
+
 @pytest.mark.parametrize(
     ('tool', 'args', 'reason'),
     [
         ('replay', ['{missing}', '--out', '{out}'], 'no such bag'),
         ('replay', ['{corrupt}', '--out', '{out}'], 'not a readable bag'),
-        ('replay', ['{outputs_only}', '--out', '{out}'], 'no accel_cmd or force_cmd topic'),
+        ('replay', ['{outputs_only}', '--out', '{out}'], 'no accel_cmd or force_cmd under /'),
         ('replay', ['{step}', '--out', '{step}'], 'exists (use --force'),
         ('replay', ['{step}', '--out', '{out}', '--rate', '-5'], '--rate -5: must be in'),
         ('replay', ['{step}', '--out', '{out}', '--set', 'rest_gap_m=-1'], 'rest_gap_m: -1 m'),
@@ -194,45 +223,19 @@ def test_replay_matches_the_closed_forms(tmp_path: Path) -> None:
 )
 def test_bad_input_exits_2_with_one_line_and_no_output(
     tmp_path: Path,
+    sources: dict[str, Path],
     tool: str,
     args: list[str],
     reason: str,
 ) -> None:
-    step = tmp_path / 'step'
-    ok('scenario', 'step', '--out', step, '--duration', '0.02')
-    corrupt = tmp_path / 'corrupt'
-    ok('scenario', 'step', '--out', corrupt, '--duration', '0.02')
-    (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: {version: [}')
-    outputs_only = tmp_path / 'outputs_only'
-    ok('replay', step, '--out', outputs_only)
-    subprocess.run(
-        [
-            sys.executable,
-            '-c',
-            (
-                'import sys; from mems_accel.bags import BagReader, BagWriter\n'
-                'with BagReader(sys.argv[1]) as r, BagWriter(sys.argv[2]) as w:\n'
-                '    w.add_topic("displacement", r.topics["displacement"])\n'
-                '    for t, s, d in r.raw(["displacement"]): w.write(t, s, d)\n'
-            ),
-            str(outputs_only),
-            str(tmp_path / 'only'),
-        ],
-        check=True,
-        timeout=60,
-    )
-    names = {
-        'missing': tmp_path / 'missing',
-        'corrupt': corrupt,
-        'step': step,
-        'outputs_only': tmp_path / 'only',
-        'out': tmp_path / 'out',
-    }
-    before = sorted(p.name for p in tmp_path.iterdir())
+    names = {**sources, 'missing': tmp_path / 'missing', 'out': tmp_path / 'out'}
+    shared = sources['step'].parent
+    before = sorted(p.name for p in tmp_path.iterdir()), sorted(p.name for p in shared.iterdir())
     done = run(tool, *[a.format(**names) for a in args])
     assert done.returncode == 2, done.stderr
     assert done.stderr.count('\n') == 1 and reason in done.stderr, done.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing left behind
+    after = sorted(p.name for p in tmp_path.iterdir()), sorted(p.name for p in shared.iterdir())
+    assert after == before  # nothing left behind
 
 
 def test_truncated_bag_is_refused(tmp_path: Path) -> None:

@@ -20,7 +20,7 @@ def _displacement(path: Path) -> dict[int, tuple[float, float, float]]:
     with BagReader(path) as reader:
         return {
             stamp: (m.vector.x, m.vector.y, m.vector.z)
-            for _, stamp, m in reader.messages(['displacement'])
+            for _, stamp, m in reader.messages(['/displacement'])
         }
 
 

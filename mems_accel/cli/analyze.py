@@ -10,7 +10,13 @@ from typing import Any
 
 from ..analysis import load_run, report
 from ..constants import AXES
-from .common import ArgumentParser, add_parameter_options, run, sensor_params
+from .common import (
+    ArgumentParser,
+    add_namespace_option,
+    add_parameter_options,
+    run,
+    sensor_params,
+)
 
 PROG = 'analyze'
 _ROWS = (
@@ -84,9 +90,10 @@ def _main(argv: Sequence[str] | None) -> int:
     parser.add_argument('--out', metavar='DIR', help='write report.md, report.json, figures')
     parser.add_argument('--json', action='store_true', help='print the JSON report')
     add_parameter_options(parser)
+    add_namespace_option(parser, what='its topics /NS/displacement, /NS/accel_cmd, ...')
     args = parser.parse_args(argv)
     params = sensor_params(args) if (args.params_file or args.assignments) else None
-    runs = [load_run(path, params=params) for path in args.bags]
+    runs = [load_run(path, params=params, namespace=args.namespace) for path in args.bags]
     document = report(runs)
     files: list[dict[str, Any]] = document['files']
     if args.out:
@@ -111,7 +118,9 @@ def _main(argv: Sequence[str] | None) -> int:
                     made.append(plots.front_end_figure(item, column, out))
         (out / 'report.json').write_text(json.dumps(document, indent=2) + '\n')
         (out / 'report.md').write_text(_markdown(files, made))
-        print(f'{out / "report.md"}: {len(files)} runs, {len(made)} figures')
+        # With --json, stdout is the JSON alone (``analyze ... --json | jq``).
+        status = sys.stderr if args.json else sys.stdout
+        print(f'{out / "report.md"}: {len(files)} runs, {len(made)} figures', file=status)
     if args.json:
         json.dump(document, sys.stdout, indent=2)
         sys.stdout.write('\n')

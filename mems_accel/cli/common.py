@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
@@ -10,6 +11,7 @@ from typing import NoReturn
 from threadpoolctl import threadpool_limits
 
 from ..errors import MemsAccelError
+from ..names import namespace
 from ..params import SensorParams, Value, load_parameter_file, parse_assignments
 
 #: Exit code for bad arguments, bad parameters, missing or corrupt files.
@@ -40,6 +42,24 @@ def add_parameter_options(parser: argparse.ArgumentParser) -> None:
         help='override one parameter (repeatable); AXIS.NAME sets one axis, e.g. '
         'z.rest_gap_m=3e-6',
     )
+
+
+def add_namespace_option(parser: argparse.ArgumentParser, *, what: str) -> None:
+    """``--namespace NS``: the node's namespace, for topic names (and parameter sections)."""
+    parser.add_argument(
+        '--namespace',
+        metavar='NS',
+        default='/',
+        type=_namespace,
+        help=f"the sensor node's namespace: {what} (default: /, the root)",
+    )
+
+
+def _namespace(text: str) -> str:
+    try:
+        return namespace(text)
+    except MemsAccelError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def parameter_values(args: argparse.Namespace) -> dict[str, Value]:
@@ -73,3 +93,6 @@ def run(body: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
         return EXIT_USAGE
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # the reader went away (``analyze --json | head``): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141

@@ -7,7 +7,13 @@ from collections.abc import Sequence
 
 from ..params import NodeSettings, SensorParams
 from ..replay import replay, terminal_progress
-from .common import ArgumentParser, add_parameter_options, parameter_values, run
+from .common import (
+    ArgumentParser,
+    add_namespace_option,
+    add_parameter_options,
+    parameter_values,
+    run,
+)
 
 PROG = 'replay'
 
@@ -29,6 +35,9 @@ def _main(argv: Sequence[str] | None) -> int:
         help='output rate [Hz] (default: output_rate_hz); any rate, e.g. 1e6 '
         'to resolve the 6.66 kHz ringing',
     )
+    add_namespace_option(
+        parser, what='commands from /NS/accel_cmd, /NS/force_cmd, outputs written under /NS'
+    )
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
     args = parser.parse_args(argv)
@@ -46,6 +55,7 @@ def _main(argv: Sequence[str] | None) -> int:
         storage=args.storage,
         force=args.force,
         progress=terminal_progress(PROG),
+        namespace=args.namespace,
     )
     contacts = sum(summary.contacts.values())
     print(

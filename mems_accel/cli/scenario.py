@@ -7,9 +7,10 @@ from collections.abc import Sequence
 from dataclasses import fields
 
 from ..bags import CUSTOM_SCENARIO, BagWriter
+from ..names import qualify
 from ..ros.messages import COMMAND_TYPES, command_payloads, split_payloads
 from ..scenarios import NAMES, ScenarioOptions, generate
-from .common import ArgumentParser, run
+from .common import ArgumentParser, add_namespace_option, run
 
 PROG = 'scenario'
 _HELP = {
@@ -45,6 +46,7 @@ def _parser() -> ArgumentParser:
     )
     parser.add_argument('name', choices=NAMES, metavar='NAME', help=' | '.join(NAMES))
     parser.add_argument('--out', required=True, metavar='DIR', help='the bag to create')
+    add_namespace_option(parser, what='the commands go on /NS/accel_cmd or /NS/force_cmd')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
     defaults = ScenarioOptions()
@@ -71,10 +73,11 @@ def _main(argv: Sequence[str] | None) -> int:
     scenario = generate(args.name, options)
     blob, size = command_payloads(scenario.stamps_ns, options.frame_id, scenario.values)
     custom = {CUSTOM_SCENARIO: scenario.custom_data()}
+    topic = qualify(scenario.topic, args.namespace)
     with BagWriter(args.out, storage=args.storage, force=args.force, custom=custom) as bag:
-        bag.add_topic(scenario.topic, COMMAND_TYPES[scenario.topic])
-        bag.write_many(scenario.topic, scenario.stamps_ns.tolist(), split_payloads(blob, size))
-    print(f'{args.out}: {args.name}, {scenario.stamps_ns.size} commands on {scenario.topic}')
+        bag.add_topic(topic, COMMAND_TYPES[scenario.topic])
+        bag.write_many(topic, scenario.stamps_ns.tolist(), split_payloads(blob, size))
+    print(f'{args.out}: {args.name}, {scenario.stamps_ns.size} commands on {topic}')
     return 0
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import MemsAccelError
+from ..names import qualify
 from ..replay import grid, read_commands
 from .messages import COMMAND_TYPES, OUTPUT_TYPES
 
@@ -113,7 +114,7 @@ def record_live_run(
 def _wait_for_publishers(record: subprocess.Popen[str], timeout_s: float) -> None:
     """Read ``record``'s lines until every output topic has a publisher."""
     assert record.stdout is not None
-    wanted = {f'record: {topic} has a publisher' for topic in OUTPUT_TYPES}
+    wanted = {f'record: {qualify(topic)} has a publisher' for topic in OUTPUT_TYPES}
     deadline = time.monotonic() + timeout_s
     while wanted and time.monotonic() < deadline:
         line = record.stdout.readline()

@@ -1,4 +1,9 @@
-"""``play BAG``: publishes a bag's command topics on the ROS graph at recorded pace."""
+"""``play BAG``: publishes a bag's command topics on the ROS graph at recorded pace.
+
+The bag's commands are found under ``--namespace`` (fully qualified as rosbag2 writes them, or
+relative as older bags have them) and published under play's own namespace, which is that
+namespace unless ``--ros-args -r __ns:=/other`` moves them; remaps apply as to any node.
+"""
 
 from __future__ import annotations
 
@@ -8,16 +13,20 @@ import time
 from collections.abc import Sequence
 
 import rclpy
+import rclpy.utilities
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ..bags import BagReader
-from ..cli.common import EXIT_USAGE, ArgumentParser
+from ..cli.common import EXIT_USAGE, ArgumentParser, add_namespace_option
 from ..errors import MemsAccelError
+from ..replay import commands_of
 from ..ros.messages import COMMAND_TYPES, MessageFactory
 
 PROG = 'play'
+#: Exit code of a playback that nobody received.
+EXIT_UNHEARD = 1
 _QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -25,9 +34,13 @@ def _parser() -> ArgumentParser:
     parser = ArgumentParser(
         prog=PROG,
         description='Publish the command topics (accel_cmd, force_cmd) of a bag at '
-        'recorded pace; with --clock also /clock, so a node with use_sim_time follows the bag.',
+        'recorded pace; with --clock also /clock, so a node with use_sim_time follows the bag. '
+        'ROS arguments follow --ros-args (-r __ns:=/imu1, remaps).',
     )
     parser.add_argument('bag', metavar='BAG')
+    add_namespace_option(
+        parser, what="the bag's commands /NS/accel_cmd, /NS/force_cmd, published there"
+    )
     parser.add_argument(
         '--rate',
         type=float,
@@ -74,7 +87,10 @@ def _parser() -> ArgumentParser:
 
 
 def _sleep_until(deadline: float) -> None:
+    """Sleep until ``deadline`` (monotonic); a SIGTERM (context shut down) ends it at once."""
     while True:
+        if not rclpy.ok():
+            raise ExternalShutdownException
         left = deadline - time.monotonic()
         if left <= 0:
             return
@@ -88,7 +104,11 @@ def _play(
     items: list[tuple[str, int, bytes]],
     start_ns: int,
     end_ns: int,
-) -> None:
+) -> bool:
+    """Play ``items``; False when no command topic had a subscriber (nothing was played).
+
+    Topics with fewer subscribers than ``--subscribers`` after ``--wait`` are warned about.
+    """
     factory = MessageFactory.for_rclpy()
     publishers = {
         topic: node.create_publisher(factory.type(kind), topic, _QOS)
@@ -106,7 +126,18 @@ def _play(
         return commands and all(p.get_subscription_count() for p in waited_for)
 
     while time.monotonic() < deadline and not ready():
-        time.sleep(0.02)
+        _sleep_until(time.monotonic() + 0.02)
+    short = [
+        f'{p.topic_name} has {p.get_subscription_count()} of {args.subscribers} subscribers'
+        for p in publishers.values()
+        if p.get_subscription_count() < args.subscribers
+    ]
+    if clock is not None and not clock.get_subscription_count():
+        short.append('/clock has no subscriber')
+    for line in short:
+        print(f'{PROG}: warning: {line} after --wait {args.wait:g} s', file=sys.stderr)
+    if not any(p.get_subscription_count() for p in publishers.values()):
+        return False  # nobody listens to the commands: playing would only pass the time
     # A matched writer does not mean the reader has matched it back yet; a first message sent
     # before that arrives late or not at all. Let discovery settle, holding /clock at the
     # bag's start meanwhile so that a node on sim time starts there.
@@ -114,7 +145,7 @@ def _play(
     while time.monotonic() < settle:
         if clock is not None:
             clock.publish(clock_type(clock=factory.time(start_ns)))
-        time.sleep(0.05)
+        _sleep_until(time.monotonic() + 0.05)
     rate = args.rate
     step_ns = max(1, round(args.clock_period * 1e9))
 
@@ -142,35 +173,40 @@ def _play(
             _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate)
             tick(last_clock)
         if not args.loop:
-            break
+            return True
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``play``."""
-    args = _parser().parse_args(argv)
+    full = list(sys.argv) if argv is None else [PROG, *argv]
+    args = _parser().parse_args(rclpy.utilities.remove_ros_args(full)[1:])
     if not args.rate > 0.0:
         print(f'{PROG}: error: --rate must be positive', file=sys.stderr)
         return EXIT_USAGE
     try:
         with BagReader(args.bag) as reader:
-            topics = {t: k for t, k in reader.topics.items() if t in COMMAND_TYPES}
-            if not topics:
-                raise MemsAccelError(f'{args.bag}: no accel_cmd or force_cmd topic')
-            items = [(t, s, bytes(d)) for t, s, d in reader.raw(topics)]
+            log = commands_of(reader, namespace=args.namespace)
             start_ns, end_ns = reader.start_ns, reader.end_ns
     except MemsAccelError as error:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USAGE
-    rclpy.init()
-    node = Node('mems_accel_play')
+    topics = {name: COMMAND_TYPES[name] for name in log.streams}
+    rclpy.init(args=full)
+    node = None
+    heard = True
     try:
-        _play(node, args, topics, items, start_ns, end_ns)
+        node = Node('mems_accel_play', namespace=args.namespace)
+        heard = _play(node, args, topics, log.raw, start_ns, end_ns)
         time.sleep(0.2)  # let the last messages leave before the publishers go
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
+    if not heard:
+        print(f'{PROG}: error: nobody subscribed to the commands: nothing played', file=sys.stderr)
+        return EXIT_UNHEARD
     return 0
 
 

@@ -1,12 +1,21 @@
-"""``record --out DIR``: writes topics from the ROS graph into a bag until stopped."""
+"""``record --out DIR``: writes topics from the ROS graph into a bag until stopped.
+
+A ROS executable like any other: ``--ros-args`` remaps topics, sets the namespace (``-r
+__ns:=/imu1`` records ``/imu1/displacement``, ...) and ``use_sim_time``. Topics are stored
+under their resolved, fully qualified names, as ``ros2 bag record`` stores them; bag time is
+the header stamp. The sensor node's parameters are asked over its parameter service while the
+recording runs and stored in the bag's custom data.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import rclpy
+import rclpy.utilities
 from rcl_interfaces.srv import GetParameters
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -15,10 +24,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ..bags import CUSTOM_PARAMETERS, BagWriter
 from ..cli.common import EXIT_USAGE, ArgumentParser
 from ..errors import MemsAccelError
+from ..names import qualify
 from ..params import PARAMETERS, Value
 from ..ros.messages import COMMAND_TYPES, OUTPUT_TYPES, MessageFactory, header_stamp_ns
 
 PROG = 'record'
+#: Exit code of a recording that ran but recorded nothing, or without the node's parameters.
+EXIT_FAILED = 1
 _QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 KNOWN_TYPES = {
     **OUTPUT_TYPES,
@@ -31,7 +43,9 @@ def _parser() -> ArgumentParser:
     parser = ArgumentParser(
         prog=PROG,
         description='Record topics into a rosbag2 bag until SIGINT/SIGTERM or '
-        '--duration; bag time = header stamp. The bag is complete whenever it stops.',
+        '--duration; bag time = header stamp; topics stored fully qualified. The bag is '
+        'complete whenever it stops. ROS arguments follow --ros-args (-r __ns:=/imu1, remaps, '
+        '-p use_sim_time:=true).',
     )
     parser.add_argument('--out', required=True, metavar='DIR')
     parser.add_argument(
@@ -39,7 +53,8 @@ def _parser() -> ArgumentParser:
         nargs='+',
         metavar='TOPIC',
         default=[*OUTPUT_TYPES, *COMMAND_TYPES],
-        help="topics to record (default: the node's outputs and commands)",
+        help="topics to record, relative names resolved in record's namespace (default: the "
+        "node's outputs and commands)",
     )
     parser.add_argument(
         '--duration', type=float, metavar='S', help='stop after S seconds of wall time'
@@ -49,28 +64,44 @@ def _parser() -> ArgumentParser:
         type=int,
         metavar='NS',
         help="stop once each of the node's output topics recorded has a message stamped at "
-        'or after NS (ROS time, integer ns): the end of a played run',
+        'or after NS (ROS time, integer ns), and keep no message stamped after NS on any '
+        'topic: the end of a played run',
     )
     parser.add_argument(
         '--node',
         default='mems_accel',
         metavar='NAME',
-        help="store this sensor node's parameters in the bag (asked over its "
-        'parameter service; empty: do not ask)',
+        help='the sensor node whose parameters go into the bag (a relative name is resolved '
+        "in record's namespace; default: mems_accel)",
+    )
+    parser.add_argument(
+        '--no-params',
+        action='store_true',
+        help="record without the node's parameters (analyze then needs --params-file)",
+    )
+    parser.add_argument(
+        '--wait',
+        type=float,
+        default=10.0,
+        metavar='S',
+        help="wait up to S seconds for the node's parameter service and for the types of "
+        'topics it does not know (default 10)',
     )
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
     return parser
 
 
-def _resolve_types(node: Node, topics: list[str], timeout_s: float = 10.0) -> dict[str, str]:
+def _resolve_types(node: Node, topics: list[str], timeout_s: float) -> dict[str, str]:
+    """Message type per topic as given: known for the node's topics, else from the graph."""
     types = {t: KNOWN_TYPES[t] for t in topics if t in KNOWN_TYPES}
     deadline = time.monotonic() + timeout_s
     while len(types) < len(topics) and time.monotonic() < deadline:
-        for name, kinds in node.get_topic_names_and_types():
-            for topic in topics:
-                if topic not in types and name.lstrip('/') == topic.lstrip('/') and kinds:
-                    types[topic] = kinds[0]
+        graph = dict(node.get_topic_names_and_types())
+        for topic in topics:
+            kinds = graph.get(node.resolve_topic_name(topic))
+            if topic not in types and kinds:
+                types[topic] = kinds[0]
         time.sleep(0.05)
     missing = [t for t in topics if t not in types]
     if missing:
@@ -78,100 +109,214 @@ def _resolve_types(node: Node, topics: list[str], timeout_s: float = 10.0) -> di
     return types
 
 
-def _node_parameters(node: Node, name: str, timeout_s: float = 3.0) -> dict[str, Value] | None:
-    """The sensor node's parameters, asked over its parameter service (None: no answer)."""
-    client = node.create_client(GetParameters, f'/{name}/get_parameters')
-    try:
-        if not client.wait_for_service(timeout_sec=timeout_s):
+class _ParameterRequest:
+    """The sensor node's parameters, asked over its ``get_parameters`` service without blocking.
+
+    :meth:`poll` sends the request once the service is there and returns the values once the
+    answer is in; until the deadline it returns None.
+    """
+
+    def __init__(self, node: Node, target: str, wait_s: float) -> None:
+        self.service = f'{target}/get_parameters'
+        self._client = node.create_client(GetParameters, self.service)
+        self._future: Any = None
+        self.deadline = time.monotonic() + wait_s
+
+    def poll(self) -> dict[str, Value] | None:
+        if self._future is None:
+            if self._client.service_is_ready():
+                request = GetParameters.Request(names=list(PARAMETERS))
+                self._future = self._client.call_async(request)
             return None
-        future = client.call_async(GetParameters.Request(names=list(PARAMETERS)))
-        deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if not future.done():
+        if not self._future.done():
             return None
-        values = {}
-        for spec, value in zip(PARAMETERS.values(), future.result().values, strict=True):
-            values[spec.name] = (
-                value.bool_value
-                if spec.kind is bool
-                else value.string_value
-                if spec.kind is str
-                else value.integer_value
-                if spec.kind is int
-                else value.double_value
+        answer = self._future.result()
+        if answer is None or len(answer.values) != len(PARAMETERS):
+            raise MemsAccelError(f'{self.service}: no usable answer')
+        return {
+            spec.name: _value(spec.kind, value)
+            for spec, value in zip(PARAMETERS.values(), answer.values, strict=True)
+        }
+
+    @property
+    def expired(self) -> bool:
+        return time.monotonic() > self.deadline
+
+
+def _value(kind: type, value: Any) -> Value:
+    if kind is bool:
+        return bool(value.bool_value)
+    if kind is str:
+        return str(value.string_value)
+    if kind is int:
+        return int(value.integer_value)
+    return float(value.double_value)
+
+
+def _ros_argv(argv: Sequence[str] | None) -> tuple[list[str], list[str]]:
+    """(the whole command line for rclpy, the options without ROS arguments for argparse)."""
+    full = list(sys.argv) if argv is None else [PROG, *argv]
+    return full, rclpy.utilities.remove_ros_args(full)[1:]
+
+
+class _Recorder:
+    """Subscriptions that write into one bag, with the counts the exit code depends on."""
+
+    def __init__(
+        self, node: Node, bag: BagWriter, types: dict[str, str], until_ns: int | None
+    ) -> None:
+        self.node = node
+        self.bag = bag
+        self.until_ns = until_ns
+        factory = MessageFactory.for_rclpy()
+        #: Newest stamp and message count per resolved topic.
+        self.latest: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self.bad_stamps = 0
+        self.subscriptions: dict[str, Any] = {}
+        for given, kind in types.items():
+            subscription = node.create_subscription(
+                factory.type(kind), given, self._store_for(kind, given), _QOS, raw=True
             )
-        return values
-    finally:
-        node.destroy_client(client)
+            topic = subscription.topic_name
+            bag.add_topic(topic, kind)
+            self.subscriptions[topic] = subscription
+            self.counts[topic] = 0
+        outputs = {node.resolve_topic_name(name) for name in OUTPUT_TYPES}
+        self.gating = [t for t in self.subscriptions if t in outputs] or list(self.subscriptions)
+        self.matched: set[str] = set()
+
+    def _store_for(self, kind: str, given: str) -> Any:
+        stamped = kind != 'rosgraph_msgs/msg/Clock'
+        topic = self.node.resolve_topic_name(given)
+
+        def store(data: bytes) -> None:
+            stamp = header_stamp_ns(data) if stamped else -1
+            if stamp < 0:  # no header, or one a bag cannot hold: the receive time
+                self.bad_stamps += stamped
+                stamp = max(0, self.node.get_clock().now().nanoseconds)
+            if self.until_ns is not None and stamp > self.until_ns:
+                return
+            self.bag.write(topic, stamp, data)
+            self.counts[topic] += 1
+            self.latest[topic] = max(self.latest.get(topic, stamp), stamp)
+
+        return store
+
+    def watch_publishers(self) -> None:
+        for topic, subscription in self.subscriptions.items():
+            if topic not in self.matched and subscription.get_publisher_count():
+                self.matched.add(topic)
+                print(f'{PROG}: {topic} has a publisher', flush=True)
+
+    def reached_end(self) -> bool:
+        if self.until_ns is None:
+            return False
+        return all(self.latest.get(topic, -1) >= self.until_ns for topic in self.gating)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``record``."""
-    args = _parser().parse_args(argv)
+    full, options = _ros_argv(argv)
+    args = _parser().parse_args(options)
     if args.duration is not None and not args.duration > 0.0:
         print(f'{PROG}: error: --duration must be positive', file=sys.stderr)
         return EXIT_USAGE
-    rclpy.init()
-    node = Node('mems_accel_record')
-    factory = MessageFactory.for_rclpy()
+    if not args.wait >= 0.0:
+        print(f'{PROG}: error: --wait must not be negative', file=sys.stderr)
+        return EXIT_USAGE
+    rclpy.init(args=full)
+    node: Node | None = None
     bag: BagWriter | None = None
+    recorder: _Recorder | None = None
+    request: _ParameterRequest | None = None
+    missing = ''
     try:
-        types = _resolve_types(node, args.topics)
-        parameters = _node_parameters(node, args.node) if args.node else None
-        custom = {} if parameters is None else {CUSTOM_PARAMETERS: parameters}
-        bag = BagWriter(
-            args.out, storage=args.storage, force=args.force, custom=custom
-        ).__enter__()
-        with_header = {t for t, kind in types.items() if kind != 'rosgraph_msgs/msg/Clock'}
-        latest: dict[str, int] = {}  # newest stamp per topic
-        gating = [t for t in types if t in OUTPUT_TYPES] or list(types)
-        subscriptions = []
-        for topic, kind in types.items():
-            bag.add_topic(topic, kind)
-
-            def store(data: bytes, topic: str = topic) -> None:
-                stamp = (
-                    header_stamp_ns(data)
-                    if topic in with_header
-                    else node.get_clock().now().nanoseconds
-                )
-                assert bag is not None
-                bag.write(topic, stamp, data)
-                latest[topic] = max(latest.get(topic, stamp), stamp)
-
-            subscriptions.append(
-                node.create_subscription(factory.type(kind), topic, store, _QOS, raw=True)
-            )
+        node = Node('mems_accel_record')
+        types = _resolve_types(node, args.topics, args.wait)
+        target = qualify(args.node, node.get_namespace())
+        bag = BagWriter(args.out, storage=args.storage, force=args.force).__enter__()
+        recorder = _Recorder(node, bag, types, args.until_ns)
+        request = None if args.no_params else _ParameterRequest(node, target, args.wait)
         print(f'{PROG}: recording {len(types)} topics into {args.out}', flush=True)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        unmatched = dict(zip(types, subscriptions, strict=True))
         stop_at = None if args.duration is None else time.monotonic() + args.duration
-        while rclpy.ok() and (stop_at is None or time.monotonic() < stop_at):
-            if args.until_ns is not None and all(
-                latest.get(topic, -1) >= args.until_ns for topic in gating
-            ):
-                break
+
+        def recording() -> bool:
+            if stop_at is not None and time.monotonic() >= stop_at:
+                return False
+            return not recorder.reached_end()
+
+        # Until the end, and past it until the node's parameters are in (or --wait is over).
+        while rclpy.ok() and (recording() or request is not None):
             executor.spin_once(timeout_sec=0.05)
-            for topic, subscription in list(unmatched.items()):
-                if subscription.get_publisher_count():
-                    del unmatched[topic]
-                    print(f'{PROG}: {topic} has a publisher', flush=True)
+            recorder.watch_publishers()
+            if request is None:
+                continue
+            values = request.poll()
+            if values is not None:
+                bag.set_custom(CUSTOM_PARAMETERS, values)
+                print(f'{PROG}: parameters of {target} stored', flush=True)
+                request = None
+            elif request.expired:
+                missing = (
+                    f'no answer from {request.service} within --wait {args.wait:g} s (is the '
+                    'node running under that name? --no-params records without)'
+                )
+                print(f'{PROG}: error: {missing}; recording on without them', file=sys.stderr)
+                request = None
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except MemsAccelError as error:
+        if bag is not None:
+            bag.close(complete=False)
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USAGE
     except Exception:
         if rclpy.ok():
             raise
     finally:
-        if bag is not None:
-            bag.close()
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-    print(f'{PROG}: wrote {args.out}', flush=True)
+    if request is not None:
+        missing = f'stopped before {request.service} answered'
+    return _finish(args, bag, recorder, missing)
+
+
+def _finish(args: Any, bag: BagWriter | None, recorder: _Recorder | None, missing: str) -> int:
+    """Close the bag and say how the recording went; exit code 0 only for a complete bag.
+
+    A recording of no message leaves no bag; one without the node's parameters (``missing``
+    says why) is kept, and exits non-zero.
+    """
+    if bag is None or recorder is None:
+        return EXIT_FAILED
+    if not sum(recorder.counts.values()):
+        bag.close(complete=False)
+        why = (
+            'the publishers sent nothing'
+            if recorder.matched
+            else 'no publisher matched ' + ', '.join(recorder.subscriptions)
+        )
+        print(f'{PROG}: error: recorded no message ({why}): no bag written', file=sys.stderr)
+        return EXIT_FAILED
+    bag.close()
+    for topic in recorder.subscriptions:
+        if topic not in recorder.matched:
+            print(f'{PROG}: warning: {topic} never had a publisher', file=sys.stderr)
+    if recorder.bad_stamps:
+        print(
+            f'{PROG}: warning: {recorder.bad_stamps} messages had a negative header stamp: '
+            'stored at their receive time',
+            file=sys.stderr,
+        )
+    counts = ', '.join(f'{topic} {count}' for topic, count in recorder.counts.items())
+    print(f'{PROG}: wrote {args.out}: {counts}', flush=True)
+    if missing:
+        print(f'{PROG}: error: the bag has no node parameters: {missing}', file=sys.stderr)
+        return EXIT_FAILED
     return 0
 
 

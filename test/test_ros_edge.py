@@ -1,0 +1,192 @@
+"""The ROS edge as a user meets it: the README's live recipe, namespaces, failures said aloud.
+
+Each test runs its own graph (own ROS_DOMAIN_ID, localhost discovery) with the executables as
+subprocesses, exactly as a user starts them. Nothing waits a fixed time: ``play`` waits for its
+subscribers, ``record`` for the node's parameter service and (``--until-ns``) for the end of the
+run; asserted values never depend on timing (the node runs on sim time).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from ros_support import isolated_env, new_domain
+
+from mems_accel.bags import CUSTOM_PARAMETERS, BagReader
+from mems_accel.replay import grid, read_commands
+
+BIN = Path(sys.executable).parent
+TIMEOUT_S = 120
+
+
+def tool(name: str, *args: object, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [str(BIN / name), *map(str, args)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+        check=False,
+    )
+
+
+def start(name: str, *args: object, env: dict[str, str]) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [str(BIN / name), *map(str, args)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def stop(process: subprocess.Popen[str], sig: int = signal.SIGINT) -> tuple[int, str, str]:
+    if process.poll() is None:
+        process.send_signal(sig)
+    try:
+        out, err = process.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        out, err = process.communicate()
+    return process.returncode, out, err
+
+
+def wait_for_lines(process: subprocess.Popen[str], wanted: set[str]) -> None:
+    """Read ``process``'s stdout until every wanted line came (bounded by TIMEOUT_S)."""
+    assert process.stdout is not None
+    deadline = time.monotonic() + TIMEOUT_S
+    while wanted and time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if not line:
+            break
+        wanted.discard(line.strip())
+    assert not wanted, f'never printed: {wanted}'
+
+
+@pytest.fixture(scope='module')
+def step(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    bag = tmp_path_factory.mktemp('commands') / 'step'
+    done = tool('scenario', 'step', '--out', bag, '--duration', '0.1', env=isolated_env(1))
+    assert done.returncode == 0, done.stderr
+    return bag
+
+
+def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
+    """node on sim time &, record --out bags/live &, play --clock, stop record, analyze."""
+    env = isolated_env(new_domain())
+    live = tmp_path / 'live'
+    node = start('sensor_node', '--ros-args', '-p', 'use_sim_time:=true', env=env)
+    record = start('record', '--out', live, env=env)
+    try:
+        wait_for_lines(record, {'record: parameters of /mems_accel stored'})
+        played = tool('play', step, '--clock', '--subscribers', '2', env=env)
+        assert played.returncode == 0, played.stderr
+    finally:
+        code, _, err = stop(record)
+        node_code, _, node_err = stop(node)
+    assert code == 0, err
+    assert 'record: warning: /force_cmd never had a publisher' in err  # said, not fatal
+    assert node_code == 0, node_err
+    with BagReader(live) as reader:
+        assert {'/displacement', '/capacitance', '/imu/data_raw', '/accel_cmd'} <= set(
+            reader.topics
+        )
+        assert '/force_cmd' not in reader.topics  # recorded empty: absent to every reader
+        assert reader.custom(CUSTOM_PARAMETERS)['damping_n_s_per_m'] == 0.0
+    analyzed = tool('analyze', live, '--json', env=env)
+    assert analyzed.returncode == 0, analyzed.stderr
+    x = json.loads(analyzed.stdout)['axes']['x']
+    assert x['input'] == 'step'
+    assert x['natural_frequency_hz'] == pytest.approx(6658, abs=1)
+
+
+def test_a_namespaced_node_recorded_and_played(tmp_path: Path, step: Path) -> None:
+    env = isolated_env(new_domain())
+    log = read_commands(step)
+    last = int(grid(log.start_ns, log.end_ns, 1000.0)[-1])
+    live = tmp_path / 'live'
+    ns = ('--ros-args', '-r', '__ns:=/imu1')
+    node = start('sensor_node', *ns, '-p', 'use_sim_time:=true', env=env)
+    record = start(
+        'record', '--out', live, '--node', '/imu1/mems_accel', '--until-ns', last, *ns, env=env
+    )
+    try:
+        wait_for_lines(record, {'record: parameters of /imu1/mems_accel stored'})
+        played = tool(
+            'play', step, '--clock', '--subscribers', '2', '--tail', '0.01', *ns, env=env
+        )
+        assert played.returncode == 0, played.stderr
+        record.wait(timeout=TIMEOUT_S)  # ends by itself at --until-ns
+    finally:
+        code, _, err = stop(record)
+        node_code, _, node_err = stop(node)
+    assert code == 0, err
+    assert node_code == 0, node_err
+    with BagReader(live) as reader:
+        topics = set(reader.topics)
+        assert {'/imu1/displacement', '/imu1/imu/data_raw', '/imu1/accel_cmd'} <= topics
+        stamps = {t: [s for _, s, _ in reader.raw([t])] for t in topics}
+    assert all(max(s) <= last for s in stamps.values())  # every topic cut at the same stamp
+    assert max(stamps['/imu1/displacement']) == last
+    refused = tool('analyze', live, env=env)
+    assert refused.returncode == 2 and 'try --namespace /imu1' in refused.stderr
+    analyzed = tool('analyze', live, '--namespace', '/imu1', '--json', env=env)
+    assert analyzed.returncode == 0, analyzed.stderr
+    assert json.loads(analyzed.stdout)['axes']['x']['input'] == 'step'
+
+
+def test_a_recording_of_nothing_fails_aloud(tmp_path: Path) -> None:
+    env = isolated_env(new_domain())
+    done = tool('record', '--out', tmp_path / 'empty', '--duration', '1', '--no-params', env=env)
+    assert done.returncode == 1
+    assert 'record: error: recorded no message (no publisher matched /displacement' in done.stderr
+    assert not list(tmp_path.iterdir())  # no bag, no debris
+
+
+def test_missing_parameters_are_said_and_the_bag_kept(tmp_path: Path) -> None:
+    env = isolated_env(new_domain())
+    node = start('sensor_node', '--ros-args', '-r', '__node:=other', env=env)
+    try:
+        done = tool('record', '--out', tmp_path / 'bag', '--wait', '2', '--duration', '4', env=env)
+    finally:
+        stop(node)
+    assert done.returncode == 1, done.stderr
+    assert 'no answer from /mems_accel/get_parameters within --wait 2 s' in done.stderr
+    with BagReader(tmp_path / 'bag') as reader:  # what was received is kept
+        assert reader.custom(CUSTOM_PARAMETERS) is None
+        assert '/displacement' in reader.topics
+
+
+def test_play_into_nobody_fails_aloud(step: Path) -> None:
+    done = tool('play', step, '--clock', '--wait', '1', env=isolated_env(new_domain()))
+    assert done.returncode == 1
+    assert 'play: warning: /accel_cmd has 0 of 1 subscribers after --wait 1 s' in done.stderr
+    assert 'play: error: nobody subscribed to the commands' in done.stderr
+
+
+def test_params_file_sections_for_a_namespace(tmp_path: Path, step: Path) -> None:
+    """``replay --namespace`` reads the file's section for that node, as the node would."""
+    params = tmp_path / 'p.yaml'
+    params.write_text(
+        yaml.safe_dump(
+            {
+                'mems_accel': {'ros__parameters': {'damping_n_s_per_m': 0.0}},
+                '/imu1/mems_accel': {'ros__parameters': {'damping_n_s_per_m': 1.0e-6}},
+            }
+        )
+    )
+    env = isolated_env(1)
+    out = tmp_path / 'out'
+    done = tool(
+        'replay', step, '--out', out, '--params-file', params, '--namespace', '/imu1', env=env
+    )
+    assert done.returncode == 0, done.stderr
+    with BagReader(out) as reader:
+        assert reader.custom(CUSTOM_PARAMETERS)['damping_n_s_per_m'] == 1.0e-6
