@@ -15,14 +15,19 @@ writes them or relative as bags of earlier mems_accel versions have them.
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import sqlite3
 from collections.abc import Iterable, Iterator, Mapping
+from contextlib import suppress
 from io import BytesIO
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Final, Literal
+from typing import Any, Final, Literal, cast
 
+import yaml
 from rosbags.interfaces import (
+    ConnectionExtRosbag2,
     Qos,
     QosDurability,
     QosHistory,
@@ -31,6 +36,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
@@ -59,6 +65,10 @@ RELIABLE: Final = Qos(
     avoid_ros_namespace_conventions=False,
 )
 _PLUGINS: Final = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+_SUFFIX: Final = {StoragePlugin.MCAP: 'mcap', StoragePlugin.SQLITE3: 'db3'}
+#: What a storage raises when it cannot write (disk full: OSError ENOSPC, sqlite3's "database
+#: or disk is full").
+_STORAGE_ERRORS: Final = (OSError, sqlite3.Error, WriterError)
 
 
 #: What rosbag2 of ROS 2 Jazzy writes as ``ros_distro``; rosbags writes its own name.
@@ -67,11 +77,6 @@ ROS_DISTRO: Final = 'jazzy'
 
 class BagError(MemsAccelError):
     """A bag is missing, corrupt, lacks what is needed, or cannot be written."""
-
-
-def _as_jazzy(metadata: str) -> str:
-    """The serialized bag metadata with rosbag2 Jazzy's ``ros_distro``."""
-    return metadata.replace('ros_distro: rosbags', f'ros_distro: {ROS_DISTRO}')
 
 
 class _McapStorage(McapWriter):
@@ -101,28 +106,183 @@ class _McapStorage(McapWriter):
         self.channel_stats[connection.id] = 0
         write_channel(self.chunk.bio, channel, self.schemas)
 
+    #: The last checkpoint that reached the file: where its tail (summary, footer, magic)
+    #: starts, and the tail's bytes.
+    _good: tuple[int, bytes] | None = None
+    #: Whether the file ends with that tail now (the next chunk writes over it).
+    _tail_in_file = False
+    _restored = False
+
+    def checkpoint(self, metadata: str) -> None:
+        """Make the file a complete MCAP of every message so far: summary, footer, flushed.
+
+        The open chunk is closed, and the summary, footer and magic that :meth:`close` writes
+        are appended; the next chunk (or the final close) writes over them. When the file
+        cannot take more (disk full), it is put back as the previous checkpoint left it.
+        """
+        try:
+            self._drop_tail()
+            if self.chunk.bio.tell():
+                self.close_chunk()
+            tail = _Tail(self.bio.tell())
+            file = self.bio
+            self.bio = cast(Any, tail)
+            try:
+                super().close(0, metadata)
+            finally:
+                self.bio = file
+            self.bio.write(tail.data.getvalue())
+            self.bio.flush()
+        except OSError:
+            self._restore()
+            raise
+        self._good = (tail.start, tail.data.getvalue())
+        self._tail_in_file = True
+
+    def close_chunk(self) -> None:
+        try:
+            self._drop_tail()
+            super().close_chunk()
+        except OSError:
+            self._restore()
+            raise
+
     def close(self, version: int, metadata: str) -> None:
-        super().close(version, _as_jazzy(metadata))
+        try:
+            self._drop_tail()
+            super().close(version, metadata)
+        except OSError:
+            self._restore()
+            raise
+
+    def _drop_tail(self) -> None:
+        if self._tail_in_file and self._good is not None:
+            self.bio.seek(self._good[0])
+            self.bio.truncate()
+            self._tail_in_file = False
+
+    def _restore(self) -> None:
+        """The file as the last checkpoint left it, and nothing more written to it."""
+        if self._restored or self._good is None:
+            return
+        self._restored = True
+        descriptor = self.bio.fileno()
+        start, tail = self._good
+        os.ftruncate(descriptor, start)
+        os.pwrite(descriptor, tail, start)
+        # What the buffer still holds must not land behind the footer: it goes nowhere.
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, descriptor)
+        os.close(null)
+
+
+class _Tail:
+    """Collects what :meth:`McapWriter.close` writes, as if at file offset ``start``."""
+
+    def __init__(self, start: int) -> None:
+        self.start = start
+        self.data = BytesIO()
+
+    def write(self, data: bytes) -> int:
+        return self.data.write(data)
+
+    def tell(self) -> int:
+        return self.start + self.data.tell()
+
+    def close(self) -> None:
+        pass
 
 
 class _Sqlite3Storage(Sqlite3Writer):
-    """rosbags' sqlite3 storage, with the distro rosbag2 Jazzy writes in its metadata table."""
+    """rosbags' sqlite3 storage, committed at each checkpoint."""
 
-    def close(self, version: int, metadata: str) -> None:
-        super().close(version, _as_jazzy(metadata))
+    def checkpoint(self, metadata: str) -> None:
+        """Commit every message written so far (the metadata table is written at close)."""
+        del metadata
+        self.conn.commit()
 
 
 class _Rosbag2Writer(Writer):
-    """rosbags' writer, finished as rosbag2 Jazzy finishes a bag (``ros_distro: jazzy``)."""
+    """rosbags' writer, finishing a bag as rosbag2 Jazzy does, and readable after a crash.
+
+    :meth:`checkpoint` puts what was written into the data file and writes a ``metadata.yaml``
+    that describes it, so a process killed between checkpoints loses only what came after the
+    last one: the directory opens in rosbags (and, MCAP, in the ``mcap`` readers) as it is.
+    """
 
     STORAGE_PLUGINS = {  # noqa: RUF012 (rosbags declares it an instance attribute)
         StoragePlugin.MCAP: _McapStorage,
         StoragePlugin.SQLITE3: _Sqlite3Storage,
     }
 
+    def checkpoint(self) -> None:
+        """Make the bag so far readable as it is (data flushed, metadata.yaml up to date)."""
+        assert isinstance(self.storage, (_McapStorage, _Sqlite3Storage))
+        self.storage.checkpoint(yaml.safe_dump(self._info()).strip())
+        self._write_metadata()
+
     def close(self) -> None:
-        super().close()
-        self.metapath.write_text(_as_jazzy(self.metapath.read_text('utf-8')), 'utf-8')
+        """Finish the storage (MCAP: summary and footer) and write the final metadata."""
+        assert self.storage is not None
+        self.storage.close(self.version, yaml.safe_dump(self._info()).strip())
+        self.storage = None
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        """metadata.yaml for the messages counted so far, replaced atomically."""
+        text = yaml.safe_dump({'rosbag2_bagfile_information': self._info()})
+        temporary = self.metapath.with_suffix('.yaml.tmp')
+        try:
+            temporary.write_text(text, 'utf-8')
+        except OSError:
+            temporary.unlink(missing_ok=True)  # the previous metadata.yaml stays
+            raise
+        temporary.replace(self.metapath)
+
+    def _info(self) -> dict[str, Any]:
+        """The bag's metadata as rosbag2 Jazzy (format version 9) writes it."""
+        duration = max(0, self.max_timestamp - self.min_timestamp)
+        start = self.min_timestamp if self.counts and any(self.counts.values()) else 0
+        count = sum(self.counts.values())
+        data = (
+            self.path
+            / f'{self.path.name}.{"mcap" if self.storage_plugin == StoragePlugin.MCAP else "db3"}'
+        )
+        return {
+            'version': self.version,
+            'storage_identifier': self.storage_plugin.name.lower(),
+            'relative_file_paths': [data.name],
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {
+                    'topic_metadata': {
+                        'name': c.topic,
+                        'type': c.msgtype,
+                        'serialization_format': 'cdr',
+                        'offered_qos_profiles': dump_qos_v9(
+                            cast('ConnectionExtRosbag2', c.ext).offered_qos_profiles
+                        ),
+                        'type_description_hash': c.digest,
+                    },
+                    'message_count': self.counts[c.id],
+                }
+                for c in self.connections
+            ],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': [
+                {
+                    'path': data.name,
+                    'starting_time': {'nanoseconds_since_epoch': start},
+                    'duration': {'nanoseconds': duration},
+                    'message_count': count,
+                }
+            ],
+            'custom_data': self.custom_data or None,
+            'ros_distro': ROS_DISTRO,
+        }
 
 
 def serialize(message: Any, msgtype: str) -> bytes:
@@ -149,6 +309,10 @@ class BagWriter:
         ``<path>.partial`` of an interrupted write.
     custom
         Custom data: key -> JSON-serializable value.
+    keep_on_failure
+        When the storage fails to finish the bag, keep ``<path>.partial`` (readable up to the
+        last :meth:`checkpoint`) instead of deleting it: for recordings, which cannot be made
+        again.
 
     Topic names are stored as given: the tools give fully qualified names (:func:`qualify`).
     """
@@ -160,8 +324,10 @@ class BagWriter:
         storage: Storage = 'mcap',
         force: bool = False,
         custom: Mapping[str, object] | None = None,
+        keep_on_failure: bool = False,
     ) -> None:
         self.path = Path(path)
+        self._keep_on_failure = keep_on_failure
         if self.path.exists() and not force:
             raise BagError(f'{self.path}: exists (use --force to replace it)')
         if storage not in _PLUGINS:
@@ -206,17 +372,60 @@ class BagWriter:
         )
 
     def write(self, topic: str, stamp_ns: int, data: bytes | memoryview) -> None:
-        """Write serialized ``data`` on ``topic`` at bag time ``stamp_ns``."""
-        self._writer.write(self._connections[topic], stamp_ns, data)
+        """Write serialized ``data`` on ``topic`` at bag time ``stamp_ns``.
+
+        Raises
+        ------
+        BagError
+            The storage refused the write (disk full, I/O error).
+        """
+        try:
+            self._writer.write(self._connections[topic], stamp_ns, data)
+        except _STORAGE_ERRORS as error:
+            raise self._cannot_write(error) from None
 
     def write_many(
         self, topic: str, stamps_ns: Iterable[int], payloads: Iterable[bytes | memoryview]
     ) -> None:
-        """Write many serialized messages of one topic."""
+        """Write many serialized messages of one topic (raises like :meth:`write`)."""
         connection = self._connections[topic]
         write = self._writer.write
-        for stamp, data in zip(stamps_ns, payloads, strict=True):
-            write(connection, stamp, data)
+        try:
+            for stamp, data in zip(stamps_ns, payloads, strict=True):
+                write(connection, stamp, data)
+        except _STORAGE_ERRORS as error:
+            raise self._cannot_write(error) from None
+
+    def checkpoint(self) -> None:
+        """Make everything written so far survive a crash of this process.
+
+        The data goes into the file (MCAP: the open chunk is closed and flushed; sqlite3: the
+        transaction is committed) and ``<path>.partial/<name>/metadata.yaml`` describes it, so
+        a bag killed with SIGKILL is readable there as it is, short of what came after the last
+        checkpoint. (Page cache, not fsync: a power cut may lose more.)
+        """
+        try:
+            self._writer.checkpoint()
+        except _STORAGE_ERRORS as error:
+            raise self._cannot_write(error) from None
+
+    def abandon(self) -> Path:
+        """Stop writing but keep what the last :meth:`checkpoint` made readable; its path."""
+        if self._open:
+            self._open = False
+            with suppress(*_STORAGE_ERRORS):
+                self._writer.abort()
+        return self._partial / self.path.name
+
+    def _discard(self) -> None:
+        """Drop the unfinished bag (its storage may be failing: errors are moot now)."""
+        with suppress(*_STORAGE_ERRORS):
+            self._writer.abort()
+        shutil.rmtree(self._partial, ignore_errors=True)
+
+    def _cannot_write(self, error: BaseException) -> BagError:
+        reason = getattr(error, 'strerror', None) or str(error).splitlines()[0]
+        return BagError(f'{self.path}: cannot write: {reason}')
 
     def __exit__(
         self,
@@ -231,10 +440,20 @@ class BagWriter:
         if not self._open:
             return
         self._open = False
-        self._writer.close()
         if not complete:
-            shutil.rmtree(self._partial, ignore_errors=True)
+            self._discard()
             return
+        try:
+            self._writer.close()
+        except _STORAGE_ERRORS as error:
+            failure = self._cannot_write(error)
+            self._open = True
+            if not self._keep_on_failure:
+                self._discard()
+                raise failure from None
+            raise BagError(
+                f'{failure}; kept up to the last checkpoint: {self.abandon()}'
+            ) from None
         if self.path.exists():
             shutil.rmtree(self.path)
         (self._partial / self.path.name).rename(self.path)

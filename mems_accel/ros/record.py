@@ -17,16 +17,18 @@ from typing import Any
 import rclpy
 import rclpy.utilities
 from rcl_interfaces.srv import GetParameters
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
-from ..bags import CUSTOM_PARAMETERS, BagWriter
+from ..bags import CUSTOM_PARAMETERS, BagError, BagWriter
 from ..cli.common import EXIT_USAGE, ArgumentParser
 from ..errors import MemsAccelError
 from ..names import qualify
 from ..params import PARAMETERS, Value
 from ..ros.messages import COMMAND_TYPES, OUTPUT_TYPES, MessageFactory, header_stamp_ns
+from .shutdown import StopSignals
 
 PROG = 'record'
 #: Exit code of a recording that ran but recorded nothing, or without the node's parameters.
@@ -87,16 +89,26 @@ def _parser() -> ArgumentParser:
         help="wait up to S seconds for the node's parameter service and for the types of "
         'topics it does not know (default 10)',
     )
+    parser.add_argument(
+        '--checkpoint',
+        type=float,
+        default=1.0,
+        metavar='S',
+        help='every S seconds, make what was recorded survive a crash (SIGKILL, power aside): '
+        'a killed record leaves a readable bag in DIR.partial/ short of at most S (default 1)',
+    )
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
     return parser
 
 
-def _resolve_types(node: Node, topics: list[str], timeout_s: float) -> dict[str, str]:
+def _resolve_types(
+    node: Node, topics: list[str], timeout_s: float, signals: StopSignals
+) -> dict[str, str]:
     """Message type per topic as given: known for the node's topics, else from the graph."""
     types = {t: KNOWN_TYPES[t] for t in topics if t in KNOWN_TYPES}
     deadline = time.monotonic() + timeout_s
-    while len(types) < len(topics) and time.monotonic() < deadline:
+    while len(types) < len(topics) and time.monotonic() < deadline and not signals.stopped:
         graph = dict(node.get_topic_names_and_types())
         for topic in topics:
             kinds = graph.get(node.resolve_topic_name(topic))
@@ -209,6 +221,14 @@ class _Recorder:
                 self.matched.add(topic)
                 print(f'{PROG}: {topic} has a publisher', flush=True)
 
+    def drain(self, executor: SingleThreadedExecutor, limit_s: float = 2.0) -> None:
+        """Store what already came in: spin until a pass brings nothing new (at most limit_s)."""
+        deadline = time.monotonic() + limit_s
+        before = -1
+        while before != sum(self.counts.values()) and time.monotonic() < deadline:
+            before = sum(self.counts.values())
+            executor.spin_once(timeout_sec=0.05)
+
     def reached_end(self) -> bool:
         if self.until_ns is None:
             return False
@@ -225,7 +245,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.wait >= 0.0:
         print(f'{PROG}: error: --wait must not be negative', file=sys.stderr)
         return EXIT_USAGE
-    rclpy.init(args=full)
+    if not args.checkpoint > 0.0:
+        print(f'{PROG}: error: --checkpoint must be positive', file=sys.stderr)
+        return EXIT_USAGE
+    rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+    signals = StopSignals()
     node: Node | None = None
     bag: BagWriter | None = None
     recorder: _Recorder | None = None
@@ -233,15 +257,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     missing = ''
     try:
         node = Node('mems_accel_record')
-        types = _resolve_types(node, args.topics, args.wait)
+        types = _resolve_types(node, args.topics, args.wait, signals)
         target = qualify(args.node, node.get_namespace())
-        bag = BagWriter(args.out, storage=args.storage, force=args.force).__enter__()
+        bag = BagWriter(
+            args.out, storage=args.storage, force=args.force, keep_on_failure=True
+        ).__enter__()
         recorder = _Recorder(node, bag, types, args.until_ns)
+        bag.checkpoint()  # readable from the start: a crash leaves at worst an empty bag
         request = None if args.no_params else _ParameterRequest(node, target, args.wait)
         print(f'{PROG}: recording {len(types)} topics into {args.out}', flush=True)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         stop_at = None if args.duration is None else time.monotonic() + args.duration
+        next_checkpoint = time.monotonic() + args.checkpoint
 
         def recording() -> bool:
             if stop_at is not None and time.monotonic() >= stop_at:
@@ -249,9 +277,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return not recorder.reached_end()
 
         # Until the end, and past it until the node's parameters are in (or --wait is over).
-        while rclpy.ok() and (recording() or request is not None):
+        while not signals.stopped and (recording() or request is not None):
             executor.spin_once(timeout_sec=0.05)
             recorder.watch_publishers()
+            if time.monotonic() >= next_checkpoint:
+                bag.checkpoint()
+                next_checkpoint = time.monotonic() + args.checkpoint
             if request is None:
                 continue
             values = request.poll()
@@ -266,16 +297,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 )
                 print(f'{PROG}: error: {missing}; recording on without them', file=sys.stderr)
                 request = None
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        recorder.drain(executor)
+    except BagError as error:
+        if bag is None:  # --out exists, or cannot be created
+            print(f'{PROG}: error: {error}', file=sys.stderr)
+            return EXIT_USAGE
+        # The storage failed (disk full): keep what the last checkpoint made readable.
+        print(
+            f'{PROG}: error: {error}; kept up to the last checkpoint: {bag.abandon()}',
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
     except MemsAccelError as error:
         if bag is not None:
             bag.close(complete=False)
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USAGE
-    except Exception:
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             node.destroy_node()
@@ -302,7 +339,11 @@ def _finish(args: Any, bag: BagWriter | None, recorder: _Recorder | None, missin
         )
         print(f'{PROG}: error: recorded no message ({why}): no bag written', file=sys.stderr)
         return EXIT_FAILED
-    bag.close()
+    try:
+        bag.close()
+    except BagError as error:
+        print(f'{PROG}: error: {error}', file=sys.stderr)
+        return EXIT_FAILED
     for topic in recorder.subscriptions:
         if topic not in recorder.matched:
             print(f'{PROG}: warning: {topic} never had a publisher', file=sys.stderr)
