@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -534,22 +535,64 @@ def parse_assignments(assignments: Iterable[str]) -> dict[str, Value]:
     return check_values(values)
 
 
-def load_parameter_file(path: str | Path) -> dict[str, Value]:
-    """Read a ROS 2 parameter YAML file (``mems_accel: ros__parameters: ...``).
-
-    The node key may be ``mems_accel``, ``/mems_accel`` or the wildcard ``/**``; nested
-    mappings are flattened with dots, as ROS does. Values are checked.
+def fully_qualified_name(namespace: str = '/') -> str:
+    """The node's fully qualified name in ``namespace`` (``imu1``, ``/imu1``, ``/imu1/`` alike).
 
     Raises
     ------
     MemsAccelError
-        The file is missing, not YAML or not in that layout.
+        The namespace is not a ROS namespace (tokens of letters, digits and underscores).
+    """
+    body = namespace[1:] if namespace.startswith('/') else namespace
+    body = body[:-1] if body.endswith('/') else body
+    tokens = body.split('/') if body else []
+    for token in tokens:
+        if not _NAME_TOKEN.fullmatch(token):
+            message = (
+                f'namespace {namespace!r}: {token!r} is not a name token '
+                '(letters, digits and underscores, not starting with a digit)'
+            )
+            raise MemsAccelError(message)
+    return '/' + '/'.join([*tokens, NODE_NAME])
+
+
+def load_parameter_file(path: str | Path, *, namespace: str = '/') -> dict[str, Value]:
+    """Read a ROS 2 parameter YAML file as the node in ``namespace`` reads it.
+
+    Every section whose node name matches the node's fully qualified name applies, as in
+    rcl and rclpy: a name without a leading slash is taken from the root (``mems_accel`` is
+    ``/mems_accel``), ``/*`` stands for one name token and ``/**`` for any number of them
+    (``/**`` alone: every node; ``/**/mems_accel``: a node named mems_accel in any namespace),
+    and nested keys above ``ros__parameters`` are namespaces (``/imu1: mems_accel:``).
+    The matching sections are merged in file order, a later one winning, and a key given
+    twice merges as in rcl. Mappings under ``ros__parameters`` are flattened with dots.
+    Scalars are typed as rcl types them (``0`` is an integer, ``0.0`` and ``1e-6`` doubles,
+    ``yes`` a bool, quoted text a string), and a value of the wrong type is refused as the
+    node refuses it. The parameters rclpy owns (:data:`ROS_PARAMETERS`) are skipped.
+
+    Parameters
+    ----------
+    path
+        The YAML file.
+    namespace
+        The node's namespace (``-r __ns:=/imu1``); ``/`` is the root.
+
+    Returns
+    -------
+    dict
+        The checked values by flat name, only those the file sets.
+
+    Raises
+    ------
+    MemsAccelError
+        The file is missing, not YAML, not in that layout, or has no section for the node.
     ParameterError
         A name is unknown or a value is bad.
     """
     path = Path(path)
+    fqn = fully_qualified_name(namespace)
     try:
-        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+        document = yaml.load(path.read_text(encoding='utf-8'), Loader=_RclLoader)
     except OSError as error:
         raise MemsAccelError(f'{path}: cannot read: {error.strerror}') from None
     except yaml.YAMLError as error:
@@ -557,23 +600,189 @@ def load_parameter_file(path: str | Path) -> dict[str, Value]:
         raise MemsAccelError(f'{path}: not valid YAML: {reason}') from None
     if not isinstance(document, dict):
         raise MemsAccelError(f'{path}: expected a mapping with the node name at the top')
-    for key in (NODE_NAME, f'/{NODE_NAME}', '/**'):
-        section = document.get(key)
-        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
-            return check_values(_flatten(section['ros__parameters']))
-    message = f'{path}: no "{NODE_NAME}: ros__parameters:" mapping'
-    raise MemsAccelError(message)
+    sections: dict[str, dict[str, object]] = {}
+    _collect_sections(path, document, (), sections)
+    values: dict[str, object] = {}
+    matched = False
+    for name, section in sections.items():
+        if _section_applies(path, name, fqn):
+            matched = True
+            values.update(section)
+    if not matched:
+        names = ', '.join(dict.fromkeys(_absolute(name) for name in sections)) or 'none'
+        message = f'{path}: no section for {fqn}: has {names}'
+        raise MemsAccelError(message)
+    own = {name: value for name, value in values.items() if not _is_ros_parameter(name)}
+    for name, value in own.items():
+        spec = PARAMETERS.get(name)
+        if spec is not None and type(value) is not spec.kind:
+            hint = ''
+            if spec.kind is float and type(value) is int:
+                hint = f': write {float(value)!r}'
+            elif spec.kind is int and type(value) is float and value.is_integer():
+                hint = f': write {int(value)}'
+            reason = (
+                f'the node reads {value!r} as {_ros_type(type(value))} and refuses it for '
+                f'{_ros_type(spec.kind)}{hint}'
+            )
+            raise ParameterError(name, reason)
+    return check_values(own)
 
 
-def _flatten(mapping: Mapping[str, object], prefix: str = '') -> dict[str, object]:
+#: Parameters rclpy declares on every node itself (``qos_overrides`` with every name under
+#: it): a parameter file may set them, the offline tools skip them.
+ROS_PARAMETERS: Final = ('use_sim_time', 'start_type_description_service', 'qos_overrides')
+_PARAMETERS_KEY: Final = 'ros__parameters'
+_NAME_TOKEN: Final = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
+def _is_ros_parameter(name: str) -> bool:
+    return any(name == own or name.startswith(f'{own}.') for own in ROS_PARAMETERS)
+
+
+def _ros_type(kind: type) -> str:
+    names = {bool: 'a bool', int: 'an integer', float: 'a double', str: 'a string'}
+    return names.get(kind, 'an array')
+
+
+def _absolute(name: str) -> str:
+    return name if name.startswith('/') else f'/{name}'
+
+
+def _section_applies(path: Path, name: str, fqn: str) -> bool:
+    """rclpy's rule: ``/*`` becomes one ``(/\\w+)`` token, so ``/**`` is ``(/\\w+)*``."""
+    pattern = _absolute(name).replace('/*', r'(/\w+)')
+    try:
+        return re.fullmatch(pattern, fqn, flags=re.ASCII) is not None
+    except re.error:
+        raise MemsAccelError(f'{path}: {name!r} is not a node name') from None
+
+
+def _collect_sections(
+    path: Path,
+    mapping: Mapping[str, object],
+    names: tuple[str, ...],
+    sections: dict[str, dict[str, object]],
+) -> None:
+    """Every ``ros__parameters`` mapping by node name (the keys above it joined with ``/``).
+
+    A node name seen again merges into its first place, as rcl keeps one entry per name.
+    """
+    for key, value in mapping.items():
+        if key == _PARAMETERS_KEY and names:
+            name = '/'.join(names)
+            if not isinstance(value, dict):
+                raise MemsAccelError(f'{path}: {name}: {_PARAMETERS_KEY} is not a mapping')
+            sections.setdefault(name, {}).update(_flatten(path, value))
+        elif isinstance(value, dict):
+            _collect_sections(path, value, (*names, key), sections)
+        else:
+            place = '/'.join((*names, key))
+            message = f'{path}: {place}: a value before {_PARAMETERS_KEY}'
+            raise MemsAccelError(message)
+
+
+def _flatten(path: Path, mapping: Mapping[str, object], prefix: str = '') -> dict[str, object]:
     flat: dict[str, object] = {}
     for key, value in mapping.items():
         name = f'{prefix}{key}'
         if isinstance(value, dict):
-            flat.update(_flatten(value, f'{name}.'))
+            flat.update(_flatten(path, value, f'{name}.'))
+        elif value is None:
+            raise MemsAccelError(f'{path}: {name}: no value')
         else:
             flat[name] = value
     return flat
+
+
+# Scalars as rcl_yaml_param_parser types them (parse.c, get_value): unquoted text is a bool
+# (these words), else an integer (strtol, base 0: hex, octal), else a double (strtod, and
+# YAML's .inf / .nan), else a string; quoted text and !!str are strings.
+_TRUE: Final = frozenset({'Y', 'y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'})
+_FALSE: Final = frozenset(
+    {'N', 'n', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF'}
+)
+_SPACE: Final = r'[ \t\n\v\f\r]*'
+_INTEGER: Final = re.compile(_SPACE + r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
+_DECIMAL: Final = re.compile(
+    _SPACE
+    + r'[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|'
+    + _SPACE
+    + r'[+-]?(?:inf(?:inity)?|nan)',
+    flags=re.IGNORECASE,
+)
+_HEX_FLOAT: Final = re.compile(
+    _SPACE + r'[+-]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?'
+)
+_YAML_FLOATS: Final = {
+    **dict.fromkeys(('.nan', '.NaN', '.NAN'), math.nan),
+    **dict.fromkeys(('.inf', '.Inf', '.INF', '+.inf', '+.Inf', '+.INF'), math.inf),
+    **dict.fromkeys(('-.inf', '-.Inf', '-.INF'), -math.inf),
+}
+_UNTAGGED: Final = '!mems_accel/untagged'
+
+
+def _rcl_scalar(text: str) -> Value:
+    if text in _TRUE or text in _FALSE:
+        return text in _TRUE
+    integer = _INTEGER.fullmatch(text)
+    if integer:
+        digits = integer.group(2)
+        base = 16 if digits[:2] in ('0x', '0X') else 8 if digits[0] == '0' else 10
+        number = int(digits, base) * (-1 if integer.group(1) == '-' else 1)
+        if -(2**63) <= number < 2**63:  # strtol into int64; beyond it strtod takes it
+            return number
+    if text in _YAML_FLOATS:
+        return _YAML_FLOATS[text]
+    if _DECIMAL.fullmatch(text) or _HEX_FLOAT.fullmatch(text):
+        value = float.fromhex(text) if _HEX_FLOAT.fullmatch(text) else float(text)
+        if math.isfinite(value) or 'inf' in text.lower() or 'nan' in text.lower():
+            return value  # an overflow sets ERANGE: rcl keeps the text
+    return text
+
+
+class _RclLoader(yaml.SafeLoader):
+    """PyYAML with rcl's scalars and rcl's merging of a key given twice."""
+
+    def resolve(self, kind: type, value: str | None, implicit: tuple[bool, bool]) -> str:
+        if kind is yaml.ScalarNode and (implicit[0] or implicit[1]):
+            return _UNTAGGED
+        return str(super().resolve(kind, value, implicit))  # type: ignore[no-untyped-call]
+
+
+def _construct_untagged(loader: _RclLoader, node: yaml.ScalarNode) -> Value | None:
+    text = str(node.value)
+    if node.style in ("'", '"'):
+        return text
+    if not text:
+        return None  # rcl: "No value"
+    return _rcl_scalar(text)
+
+
+def _construct_mapping(loader: _RclLoader, node: yaml.MappingNode) -> dict[str, object]:
+    mapping: dict[str, object] = {}
+    for key_node, value_node in node.value:
+        if not isinstance(key_node, yaml.ScalarNode):
+            reason = 'a key must be plain text, not a mapping or a list'
+            raise yaml.constructor.ConstructorError(None, None, reason, key_node.start_mark)
+        key = str(key_node.value)
+        value = loader.construct_object(value_node, deep=True)  # type: ignore[no-untyped-call]
+        _merge(mapping, key, value)
+    return mapping
+
+
+def _merge(mapping: dict[str, object], key: str, value: object) -> None:
+    """A key given twice: mappings merge (the later wins inside), anything else is replaced."""
+    old = mapping.get(key)
+    if isinstance(old, dict) and isinstance(value, dict):
+        for inner, inner_value in value.items():
+            _merge(old, inner, inner_value)
+    else:
+        mapping[key] = value
+
+
+_RclLoader.add_constructor(_UNTAGGED, _construct_untagged)
+_RclLoader.add_constructor('tag:yaml.org,2002:map', _construct_mapping)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -102,7 +102,7 @@ def test_round_trip_through_flat_values() -> None:
     [
         ('mems_accel: [1, 2', 'not valid YAML'),
         ('- 1\n- 2\n', 'expected a mapping with the node name at the top'),
-        ('other_node:\n  ros__parameters: {}\n', 'no "mems_accel: ros__parameters:" mapping'),
+        ('other_node:\n  ros__parameters: {}\n', 'no section for /mems_accel: has /other_node'),
         ('mems_accel:\n  ros__parameters:\n    nope: 1\n', 'nope: unknown parameter'),
         (
             'mems_accel:\n  ros__parameters:\n    z:\n      rest_gap_m: -1.0\n',

@@ -43,8 +43,13 @@ def add_parameter_options(parser: argparse.ArgumentParser) -> None:
 
 
 def parameter_values(args: argparse.Namespace) -> dict[str, Value]:
-    """The flat values named by ``--params-file`` and ``--set`` (checked)."""
-    values = load_parameter_file(args.params_file) if args.params_file else {}
+    """The flat values named by ``--params-file`` and ``--set`` (checked).
+
+    The file is read as the node in ``args.namespace`` (when the tool has that option; else
+    the root namespace) reads it.
+    """
+    namespace = getattr(args, 'namespace', None) or '/'
+    values = load_parameter_file(args.params_file, namespace=namespace) if args.params_file else {}
     values.update(parse_assignments(args.assignments))
     return values
 
