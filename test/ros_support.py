@@ -51,10 +51,11 @@ class NodeProcess:
         *,
         executable: Path | None = None,
         env: dict[str, str] | None = None,
+        args: Sequence[str] = (),
     ) -> None:
         script = executable or Path(sys.executable).with_name('sensor_node')
         self.process = subprocess.Popen(
-            [str(script), '--ros-args', *ros_args],
+            [str(script), *args, '--ros-args', *ros_args],
             env=env or isolated_env(domain),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

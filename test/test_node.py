@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -11,14 +12,17 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParametersAtomically
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rclpy.time import Time
 from ros_support import Graph, NodeProcess, graph, new_domain
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from support import CONFIG
 
 from mems_accel import Sensor
 from mems_accel.closed_form import step_response_m
 from mems_accel.constants import EPSILON_0_F_PER_M
+from mems_accel.ros.messages import MessageFactory, diagnostic_array
 
 X = Sensor().axes['x']
 K, M = X.stiffness_n_per_m, X.proof_mass_kg
@@ -67,7 +71,7 @@ def _start(probe: Graph, node: NodeProcess) -> Recorder:
             and recorder.accel.get_subscription_count() > 0
             and recorder.force.get_subscription_count() > 0
         ),
-        timeout=30.0,
+        timeout=60.0,
     )
     if not matched:
         code, _out, err = node.stop()
@@ -85,6 +89,46 @@ def _send_accel(
     message.accel.linear.x, message.accel.linear.y, message.accel.linear.z = values
     recorder.accel.publish(message)
     return int(stamp.nanoseconds)
+
+
+def _status(array: object, name: str) -> tuple[object, dict[str, str]] | None:
+    """The status ``name`` of a DiagnosticArray and its values, or None."""
+    for status in array.status:  # type: ignore[attr-defined]
+        if status.name == name:
+            return status, {kv.key: kv.value for kv in status.values}
+    return None
+
+
+def _wait_applied(probe: Graph, recorder: Recorder, count: int, node: str = '/mems_accel') -> int:
+    """Wait for the diagnostics to count ``count`` commands taken; returns that report's stamp.
+
+    Every sample stamped after it was computed with those commands in the model, however late
+    DDS delivered them: the tests compare those samples, never a guess of the delivery time.
+    """
+    found: list[int] = []
+
+    def reported() -> bool:
+        for array in recorder.messages['diagnostics']:
+            entry = _status(array, f'{node}: input')
+            if entry is not None and int(entry[1]['applied']) >= count:
+                # Within max_command_latency_s every command acted from its own stamp.
+                assert entry[1]['late_or_future'] == '0', entry[1]
+                found.append(_ns(array.header.stamp))  # type: ignore[attr-defined]
+                return True
+        return False
+
+    assert probe.spin_until(reported, timeout=60.0), 'the node never reported the commands'
+    return found[0]
+
+
+def _wait_stamp(probe: Graph, recorder: Recorder, stamp_ns: int) -> None:
+    """Spin until a displacement stamped at or after ``stamp_ns`` has arrived."""
+
+    def arrived() -> bool:
+        messages = recorder.messages['displacement']
+        return bool(messages) and _ns(messages[-1].header.stamp) >= stamp_ns  # type: ignore[attr-defined]
+
+    assert probe.spin_until(arrived, timeout=60.0), f'no sample stamped {stamp_ns} arrived'
 
 
 def _series(recorder: Recorder, topic: str, after_ns: int) -> tuple[np.ndarray, np.ndarray]:
@@ -115,11 +159,10 @@ def test_undamped_step_over_dds(domain: int) -> None:
             recorder = _start(probe, node)
             accel = 100.0
             t_cmd = _send_accel(probe, recorder, (accel, 0.0, 0.0))
-            start = recorder.count()
-            probe.spin_until(lambda: recorder.count() > start + 300)
-            # Samples published once the command has surely arrived (10 ms later) follow
-            # eq. 14 from the command's own stamp.
-            stamps, x = _series(recorder, 'displacement', t_cmd + 10 * MS)
+            t_in = _wait_applied(probe, recorder, 1)
+            _wait_stamp(probe, recorder, t_in + 300 * MS)
+            # Samples computed once the command was in follow eq. 14 from its own stamp.
+            stamps, x = _series(recorder, 'displacement', t_in)
             expected = step_response_m(
                 (stamps - t_cmd) / 1e9, force_n=M * accel, stiffness_n_per_m=K, mass_kg=M
             )
@@ -127,20 +170,23 @@ def test_undamped_step_over_dds(domain: int) -> None:
             assert np.max(np.abs(x[:, 0] - expected)) < 1e-9 * static
             assert np.all(x[:, 1:] == 0.0)
             assert x[:, 0].max() > 1.9 * static  # the permanent 100 % oscillation shows
-            # Every sample of the three topics carries one stamp, on the 1 kHz grid.
-            c_stamps, capacitance = _series(recorder, 'capacitance', t_cmd + 10 * MS)
-            i_stamps, reading = _series(recorder, 'imu/data_raw', t_cmd + 10 * MS)
-            common = min(stamps.size, c_stamps.size, i_stamps.size)
-            assert np.array_equal(stamps[:common], c_stamps[:common])
-            assert np.array_equal(stamps[:common], i_stamps[:common])
-            assert set(np.diff(stamps).tolist()) == {MS}
+            # Every sample of the three topics carries one stamp, on the 1 kHz grid. (A
+            # subscriber more than the keep-last depth behind can lose a message on a loaded
+            # machine, so the topics are matched by stamp; that the node publishes every grid
+            # instant is held by test_node_sim_time.)
+            c_stamps, capacitance = _series(recorder, 'capacitance', t_in)
+            i_stamps, reading = _series(recorder, 'imu/data_raw', t_in)
+            assert np.all(stamps % MS == 0) and np.all(np.diff(stamps) % MS == 0)
+            assert np.all(np.diff(stamps) > 0)
+            common, at_x, at_c = np.intersect1d(stamps, c_stamps, return_indices=True)
+            assert common.size >= 100
             gap, area = X.rest_gap_m, X.electrode_area_m2
             np.testing.assert_allclose(
-                capacitance[:common, 0],
-                EPSILON_0_F_PER_M * area / (gap - x[:common, 0]),
-                rtol=1e-12,
+                capacitance[at_c, 0], EPSILON_0_F_PER_M * area / (gap - x[at_x, 0]), rtol=1e-12
             )
-            np.testing.assert_allclose(reading[:common, 0], K / M * x[:common, 0], rtol=1e-12)
+            common, at_x, at_i = np.intersect1d(stamps, i_stamps, return_indices=True)
+            assert common.size >= 100
+            np.testing.assert_allclose(reading[at_i, 0], K / M * x[at_x, 0], rtol=1e-12)
             imu = recorder.messages['imu/data_raw'][-1]
             assert imu.orientation_covariance[0] == -1.0  # type: ignore[attr-defined]
             assert imu.angular_velocity_covariance[0] == -1.0  # type: ignore[attr-defined]
@@ -163,9 +209,9 @@ def test_force_command_and_damped_settling(domain: int) -> None:
             message.wrench.force.y = force
             recorder.force.publish(message)
             t_cmd = int(now.nanoseconds)
-            start = recorder.count()
-            probe.spin_until(lambda: recorder.count() > start + 100)
-            stamps, x = _series(recorder, 'displacement', t_cmd + 10 * MS)
+            t_in = _wait_applied(probe, recorder, 1)
+            _wait_stamp(probe, recorder, t_in + 100 * MS)
+            stamps, x = _series(recorder, 'displacement', t_in)
             expected = step_response_m(
                 (stamps - t_cmd) / 1e9,
                 force_n=force,
@@ -193,18 +239,15 @@ def test_bad_commands_never_poison_the_state(domain: int) -> None:
 
             def reported() -> bool:
                 for array in recorder.messages['diagnostics']:
-                    for status in array.status:  # type: ignore[attr-defined]
-                        values = {kv.key: kv.value for kv in status.values}
-                        if (
-                            status.name == 'mems_accel: input'
-                            and values['rejected'] == '2'
-                            and values['wrong_frame'] == '1'
-                        ):
-                            return status.level == b'\x01'
+                    entry = _status(array, '/mems_accel: input')
+                    if entry and entry[1]['rejected'] == '2' and entry[1]['wrong_frame'] == '1':
+                        return entry[0].level == b'\x01'  # type: ignore[attr-defined]
                 return False
 
-            assert probe.spin_until(reported, timeout=10.0)
-            stamps, x = _series(recorder, 'displacement', t_ok + 10 * MS)
+            assert probe.spin_until(reported, timeout=60.0)
+            t_in = _wait_applied(probe, recorder, 1)
+            _wait_stamp(probe, recorder, t_in + 50 * MS)
+            stamps, x = _series(recorder, 'displacement', t_in)
             assert np.all(np.isfinite(x))
             expected = step_response_m(
                 (stamps - t_ok) / 1e9, force_n=M * 1.0, stiffness_n_per_m=K, mass_kg=M
@@ -236,7 +279,7 @@ def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
 
 
 def test_parameter_changes_are_validated_and_applied(domain: int) -> None:
-    node = NodeProcess(domain)
+    node = NodeProcess(domain, WIDE)
     try:
         with graph(domain) as probe:
             recorder = _start(probe, node)
@@ -250,11 +293,11 @@ def test_parameter_changes_are_validated_and_applied(domain: int) -> None:
                 ok, text = _set(probe, changes)
                 assert not ok and reason in text, (changes, text)
             assert _set(probe, {'damping_n_s_per_m': 1e-6}) == (True, '')
-            t_cmd = _send_accel(probe, recorder, (50.0, 0.0, 0.0))
-            start = recorder.count()
-            probe.spin_until(lambda: recorder.count() > start + 100)
-            _stamps, x = _series(recorder, 'displacement', t_cmd + 40 * MS)
-            assert x[-1, 0] == pytest.approx(50.0 * M / K, rel=1e-9)  # damped now: settled
+            _send_accel(probe, recorder, (50.0, 0.0, 0.0))
+            t_in = _wait_applied(probe, recorder, 1)
+            _wait_stamp(probe, recorder, t_in + 40 * MS)
+            _stamps, x = _series(recorder, 'displacement', t_in + 40 * MS)
+            assert x[0, 0] == pytest.approx(50.0 * M / K, rel=1e-9)  # damped now: settled
     finally:
         code, _, err = node.stop()
     assert code == 0, err
@@ -286,11 +329,13 @@ def test_pull_in_and_noise_reach_the_graph(domain: int) -> None:
             def pull_in_error() -> object:
                 for array in recorder.messages['diagnostics']:
                     for status in array.status:  # type: ignore[attr-defined]
-                        if status.name == 'mems_accel: model' and status.level == b'\x02':
+                        if status.name == '/mems_accel: model' and status.level == b'\x02':
                             return status
                 return None
 
-            assert probe.spin_until(lambda: pull_in_error() is not None and recorder.count() > 300)
+            assert probe.spin_until(
+                lambda: pull_in_error() is not None and recorder.count() > 300, timeout=60.0
+            )
             status = pull_in_error()
             assert 'pull-in on z' in status.message  # type: ignore[attr-defined]
             _, x = _series(recorder, 'displacement', 0)
@@ -307,3 +352,120 @@ def test_pull_in_and_noise_reach_the_graph(domain: int) -> None:
     finally:
         code, _, err = node.stop(signal.SIGINT)
     assert code == 0, err
+
+
+def _set_sim_time(probe: Graph, enabled: bool) -> tuple[bool, str]:
+    """``use_sim_time`` through the node's set_parameters service (rclpy owns it)."""
+    client = probe.node.create_client(SetParameters, '/mems_accel/set_parameters')
+    assert client.wait_for_service(timeout_sec=60.0)
+    request = SetParameters.Request()
+    request.parameters.append(
+        ParameterMsg(
+            name='use_sim_time',
+            value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=enabled),
+        )
+    )
+    future = client.call_async(request)
+    assert probe.spin_until(future.done, timeout=60.0)
+    result = future.result().results[0]
+    probe.node.destroy_client(client)
+    return result.successful, result.reason
+
+
+def test_use_sim_time_switches_at_runtime(domain: int) -> None:
+    node = NodeProcess(domain)
+    try:
+        with graph(domain) as probe:
+            recorder = _start(probe, node)
+            clock = probe.node.create_publisher(Clock, '/clock', 10)
+            assert _set_sim_time(probe, True) == (True, '')
+            assert probe.spin_until(lambda: clock.get_subscription_count() > 0, timeout=60.0)
+            t0 = 1_000 * 1_000_000_000  # far before the ROS time the node ran on
+
+            def sim_stamps() -> list[int]:
+                stamps = (_ns(m.header.stamp) for m in recorder.messages['displacement'])  # type: ignore[attr-defined]
+                return [stamp for stamp in stamps if stamp < 10 * t0]
+
+            # /clock runs on in 0.1 ms steps (the node's timer fires on sim time) until a
+            # sample stamped 30 ms of sim time on has come; /clock is best effort for the node.
+            t_sim = t0
+            deadline = time.monotonic() + 60.0
+            while not (sim_stamps() and sim_stamps()[-1] >= t0 + 30 * MS):
+                assert time.monotonic() < deadline, 'the node never followed /clock'
+                clock.publish(Clock(clock=Time(nanoseconds=t_sim).to_msg()))
+                probe.executor.spin_once(timeout_sec=0.01)
+                t_sim += 100_000
+            stamps = sim_stamps()
+            # The model restarted on the /clock grid: every 1 ms instant from its first on,
+            # none beyond the clock.
+            assert t0 <= stamps[0] and stamps[-1] <= t_sim
+            assert stamps == list(range(stamps[0], stamps[-1] + 1, MS))
+            assert stamps[0] % MS == 0
+            x = np.array([m.vector.x for m in recorder.messages['displacement'][-len(stamps) :]])  # type: ignore[attr-defined]
+            assert np.all(x == 0.0)  # at rest: nothing commanded
+
+            # Back on system time: a forward jump of decades restarts the grid at now, counted
+            # as a clock reset, with nothing caught up or counted as skipped.
+            t_back = probe.node.get_clock().now().nanoseconds
+            assert _set_sim_time(probe, False) == (True, '')
+            _wait_stamp(probe, recorder, t_back + 50 * MS)
+
+            def timing() -> dict[str, str] | None:
+                for array in reversed(recorder.messages['diagnostics']):
+                    entry = _status(array, '/mems_accel: timing')
+                    if entry and _ns(array.header.stamp) > t_back:  # type: ignore[attr-defined]
+                        return entry[1]
+                return None
+
+            assert probe.spin_until(lambda: timing() is not None, timeout=60.0)
+            values = timing()
+            assert values is not None
+            assert values['clock_resets'] == '2'
+            # A catch-up from 1000 s to now would count about 1.8e15 samples at 1 kHz.
+            assert int(values['skipped_samples']) < 1_000_000
+    finally:
+        code, _, err = node.stop()
+    assert code == 0, err
+
+
+def test_diagnostics_name_the_node_by_its_namespace(domain: int) -> None:
+    nodes = [NodeProcess(domain, ['-r', f'__ns:=/{name}']) for name in ('imu1', 'imu2')]
+    try:
+        with graph(domain) as probe:
+            arrays: list[DiagnosticArray] = []
+            probe.node.create_subscription(DiagnosticArray, '/diagnostics', arrays.append, 10)
+            expected = {
+                f'/{name}/mems_accel: {part}'
+                for name in ('imu1', 'imu2')
+                for part in ('model', 'input', 'timing')
+            }
+
+            def names() -> set[str]:
+                return {status.name for array in arrays for status in array.status}
+
+            assert probe.spin_until(lambda: expected <= names(), timeout=60.0), names()
+            assert names() == expected
+            for array in arrays:
+                for status in array.status:
+                    assert status.hardware_id == status.name.split(': ')[0]
+    finally:
+        results = [node.stop() for node in nodes]
+    for code, _, err in results:
+        assert code == 0, err
+
+
+def test_diagnostic_array_prefixes_the_node() -> None:
+    array = diagnostic_array(
+        MessageFactory.for_rclpy(),
+        5 * 1_000_000_000 + 7,
+        [(1, 'model', 'proof mass on a stop', {'contacts': '3'}), (0, 'input', 'ok', {})],
+        node='/imu1/mems_accel',
+    )
+    assert [status.name for status in array.status] == [
+        '/imu1/mems_accel: model',
+        '/imu1/mems_accel: input',
+    ]
+    assert {status.hardware_id for status in array.status} == {'/imu1/mems_accel'}
+    assert array.status[0].level == b'\x01' and array.status[0].message == 'proof mass on a stop'
+    assert [(kv.key, kv.value) for kv in array.status[0].values] == [('contacts', '3')]
+    assert (array.header.stamp.sec, array.header.stamp.nanosec) == (5, 7)

@@ -166,16 +166,23 @@ def diagnostic_array(
     factory: MessageFactory,
     stamp_ns: int,
     statuses: Sequence[tuple[int, str, str, Mapping[str, str]]],
+    *,
+    node: str,
 ) -> Any:
-    """``diagnostic_msgs/DiagnosticArray`` from (level 0/1/2, name, message, values)."""
+    """``diagnostic_msgs/DiagnosticArray`` from (level 0/1/2, name, message, values).
+
+    As diagnostic_updater names them, each status is ``'<node>: <name>'`` with ``node`` the
+    node's fully qualified name (``/imu1/mems_accel: model``), which is also the hardware_id:
+    two nodes in different namespaces stay apart on ``/diagnostics``.
+    """
     status_type = factory.type('diagnostic_msgs/msg/DiagnosticStatus')
     key_value = factory.type('diagnostic_msgs/msg/KeyValue')
     status = [
         status_type(
             level=bytes([level]),
-            name=name,
+            name=f'{node}: {name}',
             message=text,
-            hardware_id='mems_accel',
+            hardware_id=node,
             values=[key_value(key=key, value=value) for key, value in values.items()],
         )
         for level, name, text, values in statuses

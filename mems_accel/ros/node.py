@@ -7,13 +7,15 @@ Subscribes ``accel_cmd`` (AccelStamped) and ``force_cmd`` (WrenchStamped); publi
 
 Timing: a timer wakes the node about once per sample period; each wake publishes every grid
 instant up to the clock's now, so a late wake (rcl timers drop late ticks) delays messages
-but never changes or loses them. A clock that jumps back (a sim-time bag restarting) resets
-the model; one that jumps far ahead starts the grid again at now (counted as skipped).
+but never changes or loses them. A clock that jumps back (a sim-time bag restarting) or a
+switch of ``use_sim_time`` at runtime resets the model (counted as a clock reset); one that
+jumps far ahead starts the grid again at now (counted as skipped).
 """
 
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -27,12 +29,14 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.clock import ROSClock
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from ..cli.common import ArgumentParser, single_threaded_blas
 from ..errors import MemsAccelError
@@ -59,6 +63,11 @@ MAX_CATCH_UP_S = 0.25
 LINEARIZATION_LIMIT = 0.05
 _OK, _WARN, _ERROR = 0, 1, 2
 _QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _owned(changes: Sequence[Parameter]) -> list[Parameter]:
+    """The changes of parameters this node declares; rclpy's own (use_sim_time) are not."""
+    return [change for change in changes if change.name in PARAMETERS]
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -115,6 +124,7 @@ class SensorNode(Node):
         self._reported_rejections = 0
         self._reported_clipped = 0
         self._last_report_ns = 0
+        self._sim_time = self._ros_time_active()
         self._outputs = {
             topic: self.create_publisher(self._factory.type(kind), topic, _QOS)
             for topic, kind in OUTPUT_TYPES.items()
@@ -143,7 +153,7 @@ class SensorNode(Node):
 
     def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Value]:
         values: dict[str, Value] = {name: self.get_parameter(name).value for name in PARAMETERS}
-        values.update({change.name: change.value for change in changes})
+        values.update({change.name: change.value for change in _owned(changes)})
         return values
 
     def _period_s(self) -> float:
@@ -153,7 +163,13 @@ class SensorNode(Node):
         return max(1, round(1e9 / self._settings.output_rate_hz))
 
     def _validate_parameters(self, changes: list[Parameter]) -> SetParametersResult:
-        """Validate the parameter set as a whole; refused sets change nothing."""
+        """Validate the parameter set as a whole; refused sets change nothing.
+
+        Parameters the node does not own (``use_sim_time``, which rclpy declares and its time
+        source handles) pass untouched.
+        """
+        if not _owned(changes):
+            return SetParametersResult(successful=True)
         try:
             values = self._values(changes)
             build_axes(SensorParams.from_values(values))
@@ -164,6 +180,9 @@ class SensorNode(Node):
 
     def _apply_parameters(self, changes: list[Parameter]) -> None:
         """Apply an accepted set atomically, with no jump in the state."""
+        changes = _owned(changes)
+        if not changes:
+            return
         values = self._values()
         params = SensorParams.from_values(values)
         settings = NodeSettings.from_values(values)
@@ -204,7 +223,21 @@ class SensorNode(Node):
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
 
+    def _ros_time_active(self) -> bool:
+        clock = self.get_clock()
+        return isinstance(clock, ROSClock) and clock.ros_time_is_active
+
     def _ensure_started(self, now: int) -> LiveSensor | None:
+        sim_time = self._ros_time_active()
+        if sim_time != self._sim_time:
+            # use_sim_time switched: a new time line (possibly years away), not a jump of
+            # this one. The model restarts at rest on the new clock's grid.
+            self._sim_time = sim_time
+            if self._live is not None:
+                self._clock_resets += 1
+                source = '/clock' if sim_time else 'system time'
+                self.get_logger().info(f'clock now follows {source}: model reset to rest')
+                self._live = None
         if now <= 0:
             return None  # sim time before the first /clock
         live = self._live
@@ -390,21 +423,25 @@ class SensorNode(Node):
         }
         timing_level = _WARN if self._skipped or self._clock_resets else _OK
         statuses = [
-            (model_level, 'mems_accel: model', model_text, model_values),
+            (model_level, 'model', model_text, model_values),
             (
                 input_level,
-                'mems_accel: input',
+                'input',
                 f'{fresh} rejected since last report' if fresh else 'ok',
                 input_values,
             ),
             (
                 timing_level,
-                'mems_accel: timing',
+                'timing',
                 'ok' if timing_level == _OK else 'samples skipped or clock reset',
                 timing_values,
             ),
         ]
-        self._diagnostics.publish(diagnostic_array(self._factory, max(now, 0), statuses))
+        self._diagnostics.publish(
+            diagnostic_array(
+                self._factory, max(now, 0), statuses, node=self.get_fully_qualified_name()
+            )
+        )
 
 
 def _executor_choice(argv: Sequence[str]) -> tuple[str, list[str]]:
@@ -430,15 +467,24 @@ def main(args: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     executor_name, argv = _executor_choice(argv)
     single_threaded_blas()
-    rclpy.init(args=argv)
+    # rclpy's own handlers shut the context down from inside the signal (SIGTERM) or raise
+    # KeyboardInterrupt in whatever callback runs (SIGINT): the EventsExecutor then logs
+    # FATAL for the timer it was in. Instead a signal only asks the loop to stop; the node is
+    # destroyed and the context shut down here, between callbacks.
+    stop: list[int] = []
+    previous = {
+        number: signal.signal(number, lambda received, _frame: stop.append(received))
+        for number in (signal.SIGINT, signal.SIGTERM)
+    }
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = SensorNode()
         executor = EventsExecutor() if executor_name == 'events' else SingleThreadedExecutor()
         executor.add_node(node)
         # EventsExecutor.spin() of this rclpy release never returns to fire timers; a loop of
-        # spin_once serves both executors the same way.
-        while rclpy.ok():
+        # spin_once serves both executors the same way (and sees the stop flag within 0.1 s).
+        while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -446,14 +492,13 @@ def main(args: Sequence[str] | None = None) -> int:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         print(f'sensor_node: error: {reason}', file=sys.stderr)
         return 2
-    except Exception:
-        if rclpy.ok():
-            raise
-        # SIGTERM shut the context down while the executor was waiting: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for number, handler in previous.items():
+            if handler is not None:
+                signal.signal(number, handler)
     return 0
 
 
