@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import fcntl
 import itertools
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import rclpy
 from rclpy.context import Context
@@ -22,8 +24,11 @@ from rclpy.node import Node
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 
-# One domain per graph: a pid-based base keeps parallel pytest runs on one machine apart.
+# One domain per graph: a pid-based base spreads parallel pytest runs on one machine, and a
+# lock file per domain, held while this process lives, keeps them apart (other worktrees'
+# tests run at the same time on a shared machine).
 _DOMAINS = itertools.count(10 + (os.getpid() * 7) % 80)
+_HELD: list[IO[str]] = []
 
 
 def isolated_env(domain: int) -> dict[str, str]:
@@ -37,8 +42,19 @@ def isolated_env(domain: int) -> dict[str, str]:
 
 
 def new_domain() -> int:
-    """A domain id no other graph of this test run uses."""
-    return next(_DOMAINS) % 100 + 1
+    """A domain id no other graph of this test run, nor of another one now, uses."""
+    for _ in range(100):
+        domain = next(_DOMAINS) % 100 + 1
+        path = Path(tempfile.gettempdir()) / f'mems_accel_ros_domain_{domain}.lock'
+        lock = path.open('w')  # held open: the lock lasts as long as this process
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        _HELD.append(lock)
+        return domain
+    raise RuntimeError('every ROS domain 1..100 is held by a test process')
 
 
 class NodeProcess:
