@@ -171,8 +171,12 @@ def test_play_into_nobody_fails_aloud(step: Path) -> None:
     assert 'play: error: nobody subscribed to the commands' in done.stderr
 
 
-def test_params_file_sections_for_a_namespace(tmp_path: Path, step: Path) -> None:
+def test_params_file_sections_for_a_namespace(tmp_path: Path) -> None:
     """``replay --namespace`` reads the file's section for that node, as the node would."""
+    env = isolated_env(1)
+    step = tmp_path / 'step'
+    done = tool('scenario', 'step', '--out', step, '--namespace', 'imu1', env=env)
+    assert done.returncode == 0, done.stderr
     params = tmp_path / 'p.yaml'
     params.write_text(
         yaml.safe_dump(
@@ -182,7 +186,6 @@ def test_params_file_sections_for_a_namespace(tmp_path: Path, step: Path) -> Non
             }
         )
     )
-    env = isolated_env(1)
     out = tmp_path / 'out'
     done = tool(
         'replay', step, '--out', out, '--params-file', params, '--namespace', '/imu1', env=env
