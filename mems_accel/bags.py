@@ -30,7 +30,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
@@ -241,8 +241,19 @@ class BagWriter:
         self._partial.rmdir()
 
 
+def _reason(error: BaseException) -> str:
+    """An exception in one line: its first line, or its type when it has no text."""
+    lines = str(error).strip().splitlines()
+    return lines[0].strip() if lines else type(error).__name__
+
+
 class BagReader:
     """Reads one bag; use as a context manager.
+
+    Every fault of the file is a :class:`BagError` with a one-line reason: a path that is not
+    a directory, a directory without ``metadata.yaml``, metadata that rosbags cannot read, a
+    truncated or corrupt data file (when opened or while its messages are read), custom data
+    that is not JSON text.
 
     Raises
     ------
@@ -254,14 +265,47 @@ class BagReader:
         self.path = Path(path)
         if not self.path.exists():
             raise BagError(f'{self.path}: no such bag')
-        self._reader = Reader(self.path)
+        if not self.path.is_dir():
+            inside = (self.path.parent / 'metadata.yaml').is_file()
+            hint = f': give the directory {self.path.parent}' if inside else ''
+            kind = 'a file' if self.path.is_file() else 'not a directory'
+            raise BagError(
+                f'{self.path}: not a bag: {kind} (a rosbag2 bag is a directory with '
+                f'metadata.yaml){hint}'
+            )
+        try:
+            if not (self.path / 'metadata.yaml').exists():
+                empty = not any(self.path.iterdir())
+                what = 'an empty directory' if empty else 'no metadata.yaml in the directory'
+                raise BagError(
+                    f'{self.path}: not a bag: {what} (a rosbag2 bag has metadata.yaml beside '
+                    'its data files)'
+                )
+        except OSError as error:
+            raise BagError(f'{self.path}: cannot read: {_reason(error)}') from None
+        try:
+            self._reader = Reader(self.path)
+        except Exception as error:  # rosbags' own checks of the path
+            raise BagError(f'{self.path}: not a readable bag: {_reason(error)}') from None
 
     def __enter__(self) -> BagReader:
         try:
             self._reader.open()
-        except (ReaderError, OSError, KeyError, ValueError) as error:
-            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-            raise BagError(f'{self.path}: not a readable bag: {reason}') from None
+        except Exception as error:  # anything rosbags meets in the metadata or the data files
+            raise BagError(f'{self.path}: not a readable bag: {_reason(error)}') from None
+        for connection in self._reader.connections:  # rosbags takes these as written
+            fields = (connection.topic, connection.msgtype, connection.msgcount)
+            if not (
+                isinstance(fields[0], str)
+                and isinstance(fields[1], str)
+                and isinstance(fields[2], int)
+                and fields[2] >= 0
+            ):
+                self._reader.close()
+                raise BagError(
+                    f'{self.path}: not a readable bag: metadata.yaml has a topic entry '
+                    f'{fields!r} (expected name, type and a message count)'
+                )
         return self
 
     def __exit__(
@@ -270,7 +314,11 @@ class BagReader:
         error: BaseException | None,
         trace: TracebackType | None,
     ) -> None:
-        self._reader.close()
+        try:
+            self._reader.close()
+        except Exception:  # a corrupt file that failed to read may fail to close too
+            if kind is None:
+                raise
 
     @property
     def topics(self) -> dict[str, str]:
@@ -328,19 +376,41 @@ class BagReader:
         return int(self._reader.end_time) - 1
 
     def custom(self, key: str) -> Any:
-        """A custom-data entry, decoded from JSON; None when absent."""
+        """A custom-data entry, decoded from JSON; None when absent.
+
+        The value's shape is for its user to check (:func:`mems_accel.analysis.load_run`,
+        :func:`mems_accel.replay.commands_of`).
+
+        Raises
+        ------
+        BagError
+            The bag's custom data is not a mapping of text, or the entry is not JSON.
+        """
         metadata = getattr(self._reader.storage, 'metadata', None)  # a directory bag's
         custom = getattr(metadata, 'custom', None) or {}
+        if not isinstance(custom, Mapping):
+            kind = type(custom).__name__
+            raise BagError(f'{self.path}: custom_data is a {kind}, expected a mapping')
         text = custom.get(key)
         if text is None:
             return None
+        if not isinstance(text, str):
+            kind = type(text).__name__
+            raise BagError(f'{self.path}: custom data {key} is a {kind}, expected JSON text')
         try:
             return json.loads(text)
-        except json.JSONDecodeError:
-            raise BagError(f'{self.path}: custom data {key} is not JSON') from None
+        except ValueError as error:
+            reason = _reason(error)
+            raise BagError(f'{self.path}: custom data {key} is not JSON: {reason}') from None
 
     def raw(self, topics: Iterable[str]) -> Iterator[tuple[str, int, bytes]]:
-        """(topic, bag time [int ns], CDR bytes) of the given topics, in bag-time order."""
+        """(topic, bag time [int ns], CDR bytes) of the given topics, in bag-time order.
+
+        Raises
+        ------
+        BagError
+            The data file is truncated or corrupt where it is read.
+        """
         wanted = set(topics)
         connections = [c for c in self._reader.connections if c.topic in wanted]
         if not connections:
@@ -348,8 +418,8 @@ class BagReader:
         try:
             for connection, stamp, data in self._reader.messages(connections=connections):
                 yield connection.topic, int(stamp), data
-        except (ReaderError, OSError, ValueError) as error:
-            raise BagError(f'{self.path}: corrupt: {error}') from None
+        except Exception as error:  # whatever the storage meets in a damaged file
+            raise BagError(f'{self.path}: corrupt: {_reason(error)}') from None
 
     def messages(self, topics: Iterable[str]) -> Iterator[tuple[str, int, Any]]:
         """(topic, bag time [int ns], message) of the given topics, deserialized."""
@@ -358,4 +428,5 @@ class BagReader:
             try:
                 yield topic, stamp, deserialize(data, types[topic])
             except Exception as error:
-                raise BagError(f'{self.path}: corrupt message on {topic}: {error}') from None
+                reason = _reason(error)
+                raise BagError(f'{self.path}: corrupt message on {topic}: {reason}') from None

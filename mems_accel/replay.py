@@ -4,13 +4,14 @@ Deterministic and independent of wall time. The output bag has the node's three 
 topics (same types, stamps on the same grid of the output rate, same frame), the commands
 that drove them, and custom data with the full parameter set, the replay settings and the
 source scenario, so that the bag explains itself. Memory stays bounded: commands are read
-once, outputs are evaluated and written in chunks.
+once, the output grid is generated, evaluated and written in chunks, and a replay larger than
+``max_samples`` is refused before anything is allocated for it.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -29,6 +30,7 @@ from .bags import (
 )
 from .constants import AXES
 from .dynamics import NS_PER_S
+from .errors import MemsAccelError
 from .inputs import IntArray
 from .names import ROOT, qualify
 from .names import namespace as normalized
@@ -36,6 +38,7 @@ from .params import NodeSettings, SensorParams
 from .readout import Readout
 from .ros.messages import (
     COMMAND_TYPES,
+    MAX_STAMP_NS,
     OUTPUT_TYPES,
     output_payloads,
     read_command,
@@ -46,6 +49,12 @@ from .simulate import PreparedAxis
 from .trajectory import ContactEvent
 
 CHUNK: Final = 65_536
+#: Output samples a replay writes unless told otherwise (``--max-samples``): about 5.7 GB of
+#: bag and two minutes here.
+MAX_SAMPLES: Final = 10_000_000
+#: Bytes of output bag per sample (three messages, empty frame_id): 570 measured with mcap,
+#: 552 with sqlite3; for the size a refused replay would have had.
+BYTES_PER_SAMPLE: Final = 570
 #: Contact events kept per axis in the output bag's replay info (the count is always whole).
 MAX_EVENTS: Final = 1000
 
@@ -54,8 +63,11 @@ MAX_EVENTS: Final = 1000
 class CommandLog:
     """The commands of a bag, keyed by the node's relative topic name (``accel_cmd``).
 
-    ``streams``: per topic, stamps [int ns] and values (N, 3); ``raw``: (topic, bag time
-    [int ns], CDR bytes) in bag order; ``namespace``: where the bag's topics were found.
+    ``streams``: per topic, stamps [int ns] (the header stamp, or the bag time where it is
+    zero), strictly increasing, and values (N, 3): the messages sorted by stamp (stably), and
+    of several with one stamp the one later in the bag wins, as the node and
+    :func:`~mems_accel.inputs.hold_commands` take them. ``raw``: (topic, bag time [int ns],
+    CDR bytes) in bag order, every message; ``namespace``: where the bag's topics were found.
     """
 
     streams: dict[str, tuple[IntArray, np.ndarray]]
@@ -90,7 +102,15 @@ def read_commands(path: str | Path, *, namespace: str = ROOT) -> CommandLog:
 
 
 def commands_of(reader: BagReader, *, namespace: str = ROOT) -> CommandLog:
-    """The commands of an open bag under ``namespace`` (see :func:`read_commands`)."""
+    """The commands of an open bag under ``namespace`` (see :func:`read_commands`).
+
+    Raises
+    ------
+    BagError
+        No command topic, or none that holds a message; a command topic of another type; a
+        corrupt message, a non-finite value or a stamp before the epoch; a source scenario
+        (custom data) that is not a JSON object.
+    """
     path = reader.path
     namespace = normalized(namespace)
     topics = reader.topics
@@ -100,6 +120,10 @@ def commands_of(reader: BagReader, *, namespace: str = ROOT) -> CommandLog:
     for name, topic in present.items():
         if topics[topic] != COMMAND_TYPES[name]:
             raise BagError(f'{path}: {topic} is {topics[topic]}, expected {COMMAND_TYPES[name]}')
+    scenario = reader.custom(CUSTOM_SCENARIO)
+    if scenario is not None and not isinstance(scenario, dict):
+        kind = type(scenario).__name__
+        raise BagError(f'{path}: custom data {CUSTOM_SCENARIO} is a {kind}, expected an object')
     names = {topic: name for name, topic in present.items()}
     stamps: dict[str, list[int]] = {name: [] for name in present}
     values: dict[str, list[tuple[float, float, float]]] = {name: [] for name in present}
@@ -108,33 +132,108 @@ def commands_of(reader: BagReader, *, namespace: str = ROOT) -> CommandLog:
         name = names[topic]
         try:
             message = deserialize(data, topics[topic])
+            command = read_command(name, message)
+        except MemsAccelError as error:
+            raise BagError(f'{path}: message {len(raw)} on {topic}: {error}') from None
         except Exception as error:
             raise BagError(f'{path}: corrupt message on {topic}: {error}') from None
-        command = read_command(name, message)
+        if command.stamp_ns < 0:
+            raise BagError(
+                f'{path}: message {len(raw)} on {topic} is stamped {command.stamp_ns} ns, '
+                'before the epoch'
+            )
         stamps[name].append(command.stamp_ns or stamp)
         values[name].append(command.values)
         raw.append((name, stamp, bytes(data)))
     streams = {
-        name: (np.array(stamps[name], dtype=np.int64), np.array(values[name]).reshape(-1, 3))
+        name: _in_order(np.array(stamps[name], dtype=np.int64), np.array(values[name]))
         for name in present
+        if stamps[name]
     }
-    first = min(int(s.min()) for s, _ in streams.values())
-    last = max(int(s.max()) for s, _ in streams.values())
+    if not streams:
+        listed = ', '.join(present.values())
+        raise BagError(f'{path}: no commands: {listed} hold no messages in the data file')
+    first = min(int(s[0]) for s, _ in streams.values())
+    last = max(int(s[-1]) for s, _ in streams.values())
     return CommandLog(
         streams,
         raw,
         min(first, reader.start_ns),
         max(last, reader.end_ns),
-        reader.custom(CUSTOM_SCENARIO),
+        scenario,
         namespace,
     )
 
 
+def _in_order(stamps: IntArray, values: np.ndarray) -> tuple[IntArray, np.ndarray]:
+    """Commands sorted by stamp (stably); of several with one stamp, the last one is kept."""
+    order = np.argsort(stamps, kind='stable')
+    stamps, values = stamps[order], values.reshape(-1, 3)[order]
+    last = np.ones(stamps.size, dtype=bool)
+    last[:-1] = stamps[1:] != stamps[:-1]
+    return stamps[last], values[last]
+
+
+def _period_ns(rate_hz: float) -> int:
+    """The node's sample period: ``1e9 / rate_hz`` rounded, at least 1 ns."""
+    return max(1, round(NS_PER_S / rate_hz))
+
+
+def grid_size(start_ns: int, end_ns: int, rate_hz: float) -> int:
+    """How many samples :func:`grid` has, without building it."""
+    period = _period_ns(rate_hz)
+    first = -(-start_ns // period) * period
+    return max(0, (end_ns - first) // period + 1)
+
+
 def grid(start_ns: int, end_ns: int, rate_hz: float) -> IntArray:
     """The node's sample grid: multiples of the rounded period from ``start_ns`` on."""
-    period = max(1, round(NS_PER_S / rate_hz))
+    return np.concatenate(
+        [np.zeros(0, np.int64), *grid_chunks(start_ns, end_ns, rate_hz, chunk=CHUNK)]
+    )
+
+
+def grid_chunks(
+    start_ns: int, end_ns: int, rate_hz: float, *, chunk: int = CHUNK
+) -> Iterator[IntArray]:
+    """:func:`grid` in consecutive pieces of at most ``chunk`` stamps [int ns]."""
+    period = _period_ns(rate_hz)
     first = -(-start_ns // period) * period
-    return np.arange(first, end_ns + 1, period, dtype=np.int64)
+    count = grid_size(start_ns, end_ns, rate_hz)
+    for begin in range(0, count, chunk):
+        size = min(chunk, count - begin)
+        yield first + period * (begin + np.arange(size, dtype=np.int64))
+
+
+def check_size(log: CommandLog, path: str | Path, *, rate_hz: float, max_samples: int) -> int:
+    """The number of output samples a replay of ``log`` at ``rate_hz`` writes, when allowed.
+
+    Raises
+    ------
+    MemsAccelError
+        More than ``max_samples`` (``--max-samples``), none at all, or a span that runs past
+        the last instant a header stamp holds.
+    """
+    if log.end_ns > MAX_STAMP_NS:
+        raise BagError(
+            f'{path}: the bag reaches {log.end_ns} ns, past {MAX_STAMP_NS} ns, the last '
+            'instant a ROS header stamp holds (2038-01-19): its outputs cannot be stamped'
+        )
+    count = grid_size(log.start_ns, log.end_ns, rate_hz)
+    span_s = (log.end_ns - log.start_ns) / NS_PER_S
+    if count == 0:
+        raise MemsAccelError(
+            f'{path}: no output sample: the span of {span_s:g} s holds no multiple of the '
+            f'period {_period_ns(rate_hz) / NS_PER_S:g} s of {rate_hz:g} Hz'
+        )
+    if count > max_samples:
+        size_gb = count * BYTES_PER_SAMPLE / 1e9
+        raise MemsAccelError(
+            f'{path}: {count} output samples ({span_s:.6g} s at {rate_hz:g} Hz, about '
+            f'{size_gb:.3g} GB of bag) is more than --max-samples {max_samples}: raise it, '
+            'lower --rate, or replay a shorter bag'
+        )
+    return count
 
 
 def prepare(sensor: Sensor, log: CommandLog) -> dict[str, PreparedAxis]:
@@ -160,17 +259,28 @@ def replay(
     force: bool = False,
     progress: Callable[[float], None] | None = None,
     namespace: str = ROOT,
+    max_samples: int = MAX_SAMPLES,
 ) -> ReplaySummary:
     """Replay the commands of ``in_path`` through the model into ``out_path``.
 
     The commands are found under ``namespace`` and every topic is written fully qualified under
-    it (``/accel_cmd``, ``/imu1/displacement``), as the node there would publish it.
+    it (``/accel_cmd``, ``/imu1/displacement``), as the node there would publish it. The output
+    grid is made, evaluated and written ``CHUNK`` samples at a time (memory does not grow
+    with the count); more than ``max_samples`` samples are refused before the model is built.
+
+    Raises
+    ------
+    BagError
+        The input bag is unreadable or has no usable commands (:func:`commands_of`); the
+        output cannot be written.
+    MemsAccelError
+        More output samples than ``max_samples``, or none (:func:`check_size`).
     """
     log = read_commands(in_path, namespace=namespace)
     rate = rate_hz or settings.output_rate_hz
+    count = check_size(log, in_path, rate_hz=rate, max_samples=max_samples)
     sensor = Sensor(params)
     prepared = prepare(sensor, log)
-    stamps = grid(log.start_ns, log.end_ns, rate)
     readout = sensor.readout(rate_hz=rate)
     custom = {
         CUSTOM_PARAMETERS: {**params.to_values(), 'frame_id': settings.frame_id},
@@ -193,19 +303,20 @@ def replay(
         name = {t: qualify(t, namespace) for t in (*OUTPUT_TYPES, *log.streams)}
         for topic, kind in {**OUTPUT_TYPES, **{t: COMMAND_TYPES[t] for t in log.streams}}.items():
             bag.add_topic(name[topic], kind)
-        for first in range(0, stamps.size, CHUNK):
-            chunk = stamps[first : first + CHUNK]
+        done = 0
+        for chunk in grid_chunks(log.start_ns, log.end_ns, rate, chunk=CHUNK):
             while next_command < len(commands) and commands[next_command][1] <= chunk[-1]:
                 topic, stamp, data = commands[next_command]
                 bag.write(name[topic], stamp, data)
                 next_command += 1
             _write_outputs(bag, readout, prepared, chunk, settings.frame_id, name)
+            done += chunk.size
             if progress is not None:
-                progress(min(1.0, (first + chunk.size) / stamps.size))
+                progress(done / count)
         for topic, stamp, data in commands[next_command:]:
             bag.write(name[topic], stamp, data)
     return ReplaySummary(
-        int(stamps.size),
+        count,
         log.start_ns,
         log.end_ns,
         {axis: len(p.contacts) for axis, p in prepared.items()},

@@ -29,6 +29,7 @@ from .constants import AXES, STANDARD_GRAVITY_MPS2
 from .dynamics import NS_PER_S, FloatArray
 from .errors import ParameterError
 from .inputs import IntArray
+from .ros.messages import MAX_STAMP_NS
 
 InputKind = Literal['accel', 'force']
 NAMES: Final = (
@@ -110,6 +111,13 @@ class ScenarioOptions:
             raise ParameterError('onset_s', f'must be in [0, duration_s), got {self.onset_s}')
         if self.duration_s * self.rate_hz > 5e7:
             raise ParameterError('duration_s', 'more than 5e7 commands: lower rate or duration')
+        last_ns = self.start_ns + self.duration_s * NS_PER_S  # a float: any duration
+        if last_ns > MAX_STAMP_NS:
+            raise ParameterError(
+                'duration_s',
+                f'start_ns + duration_s reach {last_ns:.4g} ns, past {MAX_STAMP_NS} ns, the '
+                'last instant a ROS header stamp holds (int32 seconds: 2038-01-19)',
+            )
         if not 0.0 <= self.band_low_hz < self.band_high_hz:
             raise ParameterError('band_low_hz', 'must satisfy 0 <= band_low_hz < band_high_hz')
 

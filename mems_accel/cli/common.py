@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
-from collections.abc import Callable, Sequence
-from typing import NoReturn
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from types import FrameType
+from typing import Final, NoReturn
 
 from threadpoolctl import threadpool_limits
 
@@ -16,6 +20,18 @@ from ..params import SensorParams, Value, load_parameter_file, parse_assignments
 
 #: Exit code for bad arguments, bad parameters, missing or corrupt files.
 EXIT_USAGE = 2
+#: Exit codes of a run stopped by SIGINT and by SIGTERM (128 + the signal's number).
+EXIT_SIGINT: Final = 130
+EXIT_SIGTERM: Final = 143
+_SIGNALS: Final = (signal.SIGINT, signal.SIGTERM)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as SIGINT raises KeyboardInterrupt.
+
+    A subclass of KeyboardInterrupt, so whatever stops cleanly on Ctrl-C stops the same way on
+    SIGTERM, and every ``with`` on the way out cleans up (a bag being written is removed).
+    """
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -64,7 +80,11 @@ def _namespace(text: str) -> str:
 
 def parameter_values(args: argparse.Namespace) -> dict[str, Value]:
     """The flat values named by ``--params-file`` and ``--set`` (checked)."""
-    values = load_parameter_file(args.params_file) if args.params_file else {}
+    try:
+        values = load_parameter_file(args.params_file) if args.params_file else {}
+    except UnicodeDecodeError as error:  # binary garbage: not a YAML file at all
+        where = f'byte {error.start}'
+        raise MemsAccelError(f'{args.params_file}: not UTF-8 text ({where}): not YAML') from None
     values.update(parse_assignments(args.assignments))
     return values
 
@@ -83,16 +103,67 @@ def single_threaded_blas() -> None:
     threadpool_limits(limits=1, user_api='blas')
 
 
+def _interrupt(number: int, frame: FrameType | None) -> None:
+    """SIGINT or SIGTERM: raise in the main thread; later signals wait for the unwinding."""
+    for other in _SIGNALS:
+        signal.signal(other, signal.SIG_IGN)  # a second Ctrl-C must not stop the cleanup
+    raise Terminated if number == signal.SIGTERM else KeyboardInterrupt
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt and SIGTERM :class:`Terminated` inside the block.
+
+    Either unwinds the block like an error (context managers clean up: a partial bag is
+    removed); signals after the first are ignored until the block is left. The handlers that
+    were there before are restored afterwards. Outside the main thread (where Python takes no
+    signals) this does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {number: signal.getsignal(number) for number in _SIGNALS}
+    for number in _SIGNALS:
+        signal.signal(number, _interrupt)
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
+
+
+def _one_line(text: str) -> str:
+    return ' '.join(line.strip() for line in text.splitlines() if line.strip())
+
+
 def run(body: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
-    """Call ``body``; a MemsAccelError becomes ``PROG: error: REASON`` and exit 2."""
+    """Call ``body``: errors and signals become exit codes, never a traceback.
+
+    A MemsAccelError or an OSError becomes ``PROG: error: REASON`` (one line) and exit 2;
+    SIGINT exits 130 and SIGTERM 143 once the body has unwound (outputs removed); a closed
+    stdout (``analyze --json | head``) exits 141 quietly. argparse's exits (``--help``, a
+    usage error it has printed) are returned too, so that ``main(argv)`` always returns.
+    """
     single_threaded_blas()
     try:
-        return body(argv)
+        with interruptible():
+            return body(argv)
     except MemsAccelError as error:
-        print(f'{prog}: error: {error}', file=sys.stderr)
+        print(f'{prog}: error: {_one_line(str(error))}', file=sys.stderr)
         return EXIT_USAGE
+    except Terminated:
+        print(f'{prog}: stopped by SIGTERM', file=sys.stderr)
+        return EXIT_SIGTERM
     except KeyboardInterrupt:
-        return 130
+        print(f'{prog}: stopped by SIGINT', file=sys.stderr)
+        return EXIT_SIGINT
     except BrokenPipeError:  # the reader went away (``analyze --json | head``): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+    except OSError as error:  # a path the tool cannot use: one line, not a traceback
+        where = f'{error.filename}: ' if error.filename else ''
+        reason = error.strerror or _one_line(str(error)) or type(error).__name__
+        print(f'{prog}: error: {where}{reason}', file=sys.stderr)
+        return EXIT_USAGE

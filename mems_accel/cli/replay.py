@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
+import math
 import sys
 from collections.abc import Sequence
 
 from ..params import NodeSettings, SensorParams
-from ..replay import replay, terminal_progress
+from ..replay import BYTES_PER_SAMPLE, MAX_SAMPLES, replay, terminal_progress
 from .common import (
     ArgumentParser,
     add_namespace_option,
@@ -16,6 +18,17 @@ from .common import (
 )
 
 PROG = 'replay'
+
+
+def _count(text: str) -> int:
+    """A positive whole number, also written as ``2e7``."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not (math.isfinite(value) and value >= 1 and value == int(value)):
+        raise argparse.ArgumentTypeError(f'{text!r} is not a positive whole number')
+    return int(value)
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -38,6 +51,15 @@ def _main(argv: Sequence[str] | None) -> int:
     add_namespace_option(
         parser, what='commands from /NS/accel_cmd, /NS/force_cmd, outputs written under /NS'
     )
+    parser.add_argument(
+        '--max-samples',
+        type=_count,
+        default=MAX_SAMPLES,
+        metavar='N',
+        help=f'refuse a replay of more than N output samples (default {MAX_SAMPLES}: '
+        f'about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB of bag, checked before anything '
+        'is computed)',
+    )
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
     args = parser.parse_args(argv)
@@ -56,6 +78,7 @@ def _main(argv: Sequence[str] | None) -> int:
         force=args.force,
         progress=terminal_progress(PROG),
         namespace=args.namespace,
+        max_samples=args.max_samples,
     )
     contacts = sum(summary.contacts.values())
     print(

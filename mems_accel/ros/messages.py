@@ -33,6 +33,9 @@ COMMAND_TYPES: Final = {
 }
 COMMAND_KINDS: Final[dict[str, CommandKind]] = {'accel_cmd': 'accel', 'force_cmd': 'force'}
 DIAGNOSTICS_TOPIC: Final = '/diagnostics'
+#: The last instant a ROS header stamp holds (``builtin_interfaces/Time.sec`` is an int32):
+#: 2038-01-19T03:14:07.999999999Z [int ns]; stamps start at 0 (the epoch).
+MAX_STAMP_NS: Final = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
 
 #: REP 145: element 0 of a covariance set to -1 marks the quantity as not provided.
 _NOT_PROVIDED: Final = np.array([-1.0, 0, 0, 0, 0, 0, 0, 0, 0])

@@ -3,31 +3,47 @@
 The bag's commands are found under ``--namespace`` (fully qualified as rosbag2 writes them, or
 relative as older bags have them) and published under play's own namespace, which is that
 namespace unless ``--ros-args -r __ns:=/other`` moves them; remaps apply as to any node.
+
+SIGINT and SIGTERM stop the playback at once (in a long gap between messages too, and with
+``--loop``, which only they end) and play exits 0: there is nothing to undo, as with
+``ros2 bag play`` and the node. play handles both itself, not rclpy: rclpy's handler raised
+KeyboardInterrupt wherever the main thread was (tracebacks from ``destroy_node``), and under a
+fast ``--rate`` it could lose the signal altogether.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import signal
 import sys
+import tempfile
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from types import FrameType
 
 import rclpy
 import rclpy.utilities
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from ..bags import BagReader
-from ..cli.common import EXIT_USAGE, ArgumentParser, add_namespace_option
+from ..cli.common import ArgumentParser, add_namespace_option, run
 from ..errors import MemsAccelError
 from ..replay import commands_of
-from ..ros.messages import COMMAND_TYPES, MessageFactory
+from ..ros.messages import COMMAND_TYPES, MAX_STAMP_NS, MessageFactory
 
 PROG = 'play'
 #: Exit code of a playback that nobody received.
 EXIT_UNHEARD = 1
 _QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Set by SIGINT or SIGTERM during the playback: every wait ends at once.
+_STOP = threading.Event()
 
 
 def _parser() -> ArgumentParser:
@@ -86,10 +102,28 @@ def _parser() -> ArgumentParser:
     return parser
 
 
+@contextmanager
+def _stop_on_signals() -> Iterator[None]:
+    """Inside the block SIGINT and SIGTERM only set :data:`_STOP` (checked between waits)."""
+
+    def request(number: int, frame: FrameType | None) -> None:
+        _STOP.set()
+
+    _STOP.clear()
+    previous = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
+    for number in previous:
+        signal.signal(number, request)
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
+
+
 def _sleep_until(deadline: float) -> None:
-    """Sleep until ``deadline`` (monotonic); a SIGTERM (context shut down) ends it at once."""
+    """Sleep until ``deadline`` (monotonic); a stop request or a shutdown ends it at once."""
     while True:
-        if not rclpy.ok():
+        if _STOP.is_set() or not rclpy.ok():
             raise ExternalShutdownException
         left = deadline - time.monotonic()
         if left <= 0:
@@ -176,38 +210,93 @@ def _play(
             return True
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``play``."""
-    full = list(sys.argv) if argv is None else [PROG, *argv]
-    args = _parser().parse_args(rclpy.utilities.remove_ros_args(full)[1:])
-    if not args.rate > 0.0:
-        print(f'{PROG}: error: --rate must be positive', file=sys.stderr)
-        return EXIT_USAGE
+def _check(args: argparse.Namespace) -> None:
+    """The numeric options, each finite and in its range."""
+    ranges = (
+        ('--rate', args.rate, 0.0, False),
+        ('--clock-period', args.clock_period, 1e-6, True),
+        ('--tail', args.tail, 0.0, True),
+        ('--wait', args.wait, 0.0, True),
+    )
+    for flag, value, low, inclusive in ranges:
+        if not (math.isfinite(value) and (value >= low if inclusive else value > low)):
+            bound = f'at least {low:g}' if inclusive else 'positive'
+            raise MemsAccelError(f'{flag} {value:g}: must be finite and {bound}')
+    if args.subscribers < 1:
+        raise MemsAccelError(f'--subscribers {args.subscribers}: must be at least 1')
+
+
+def _init_rclpy(full: list[str]) -> None:
+    """``rclpy.init`` without its signal handlers; bad ROS arguments are one line.
+
+    rcl logs its own line about arguments it cannot parse; it is dropped when the error says
+    the same (and passed on otherwise).
+    """
+    saved = os.dup(2)
+    failure: Exception | None = None
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as error:  # RCLError: the --ros-args do not parse
+            failure = error
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if failure is None:
+            sink.seek(0)
+            sys.stderr.write(sink.read().decode(errors='replace'))
+    if failure is not None:
+        reason = str(failure).split(', at ')[0].strip().splitlines()[0]
+        raise MemsAccelError(f'bad ROS arguments: {reason}')
+
+
+def _main(full: list[str]) -> int:
     try:
-        with BagReader(args.bag) as reader:
-            log = commands_of(reader, namespace=args.namespace)
-            start_ns, end_ns = reader.start_ns, reader.end_ns
-    except MemsAccelError as error:
-        print(f'{PROG}: error: {error}', file=sys.stderr)
-        return EXIT_USAGE
+        own = rclpy.utilities.remove_ros_args(full)[1:]
+    except Exception as error:  # RCLInvalidROSArgsError
+        reason = str(error).split(', at ')[0].strip().splitlines()[0]
+        raise MemsAccelError(f'bad ROS arguments: {reason}') from None
+    args = _parser().parse_args(own)
+    _check(args)
+    with BagReader(args.bag) as reader:
+        log = commands_of(reader, namespace=args.namespace)
+        start_ns, end_ns = reader.start_ns, reader.end_ns
+    last_clock_ns = end_ns + round(args.tail * 1e9)
+    if args.clock and last_clock_ns > MAX_STAMP_NS:
+        raise MemsAccelError(
+            f'{args.bag}: --clock would reach {last_clock_ns} ns, past {MAX_STAMP_NS} ns, '
+            'the last instant builtin_interfaces/Time holds'
+        )
     topics = {name: COMMAND_TYPES[name] for name in log.streams}
-    rclpy.init(args=full)
+    _init_rclpy(full)
     node = None
     heard = True
-    try:
-        node = Node('mems_accel_play', namespace=args.namespace)
-        heard = _play(node, args, topics, log.raw, start_ns, end_ns)
-        time.sleep(0.2)  # let the last messages leave before the publishers go
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with _stop_on_signals():
+        try:
+            node = Node('mems_accel_play', namespace=args.namespace)
+            heard = _play(node, args, topics, log.raw, start_ns, end_ns)
+            _sleep_until(time.monotonic() + 0.2)  # the last messages leave before the publishers
+        except ExternalShutdownException:
+            pass  # SIGINT or SIGTERM: the playback stops here, which is all they ask
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     if not heard:
         print(f'{PROG}: error: nobody subscribed to the commands: nothing played', file=sys.stderr)
         return EXIT_UNHEARD
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``play``.
+
+    Exit codes: 0 when played, or stopped by SIGINT or SIGTERM; 1 when nobody subscribed; 2
+    for a bad bag or bad options (one line).
+    """
+    full = list(sys.argv) if argv is None else [PROG, *argv]
+    return run(lambda _: _main(full), None, PROG)
 
 
 if __name__ == '__main__':
