@@ -22,6 +22,8 @@ from . import closed_form
 from .bags import CUSTOM_PARAMETERS, CUSTOM_REPLAY, BagError, BagReader
 from .constants import AXES
 from .dynamics import NS_PER_S, FloatArray
+from .errors import MemsAccelError
+from .finite import with_note
 from .inputs import IntArray
 from .names import ROOT
 from .params import SensorParams
@@ -60,10 +62,15 @@ def load_run(
     The node's topics are found under ``namespace`` (fully qualified, or relative in bags of
     earlier versions); a bag of outputs without commands has an unknown input.
 
+    Output samples are taken in stamp order; of several with one stamp the one later in the
+    bag counts. Non-finite samples are kept (and noted): what they make non-finite is null in
+    the JSON report.
+
     Raises
     ------
     BagError
-        No displacement topic, no parameters (neither in the bag nor given), too few samples.
+        No displacement topic, an output topic of another type, no parameters (neither in the
+        bag nor given), custom data of the wrong shape, too few samples.
     """
     path = Path(path)
     with BagReader(path) as reader:
@@ -71,8 +78,12 @@ def load_run(
         if 'displacement' not in found:
             what = reader.describe(['displacement'], namespace=namespace)
             raise BagError(f'{path}: not an output bag: {what}')
-        stored = reader.custom(CUSTOM_PARAMETERS)
-        replay_info = reader.custom(CUSTOM_REPLAY) or {}
+        types = reader.topics
+        for name, topic in found.items():
+            if types[topic] != OUTPUT_TYPES[name]:
+                raise BagError(f'{path}: {topic} is {types[topic]}, expected {OUTPUT_TYPES[name]}')
+        stored = _stored_parameters(path, reader.custom(CUSTOM_PARAMETERS))
+        contacts, events = _replay_record(path, reader.custom(CUSTOM_REPLAY))
         stamps, rows = _vectors(reader, found['displacement'], 'vector')
         reading_stamps, reading = (
             _vectors(reader, found['imu/data_raw'], 'linear_acceleration')
@@ -85,11 +96,17 @@ def load_run(
             else None  # a bag of outputs only: the input is unknown
         )
     notes: list[str] = []
-    stored = None if stored is None else {k: v for k, v in stored.items() if k != 'frame_id'}
+    for what, values in (('displacement', rows), ('imu/data_raw', reading)):
+        bad = int(np.count_nonzero(~np.isfinite(values).all(axis=1)))
+        if bad:
+            notes.append(f'{bad} {what} samples are not finite')
     if params is None:
         if stored is None:
             raise BagError(f'{path}: no parameters in the bag: give --params-file')
-        params = SensorParams.from_values(stored)
+        try:
+            params = SensorParams.from_values(stored)
+        except MemsAccelError as error:
+            raise BagError(f'{path}: the parameters in the bag: {error}') from None
     elif stored is not None:
         given = params.to_values()
         differ = sorted(name for name, value in stored.items() if given.get(name) != value)
@@ -112,10 +129,59 @@ def load_run(
         reading,
         accel,
         force,
-        dict(replay_info.get('contacts', {})),
+        contacts,
         tuple(notes),
-        dict(replay_info.get('contact_events', {})),
+        events,
     )
+
+
+def _stored_parameters(path: Path, stored: object) -> dict[str, Any] | None:
+    """The parameters of the bag's custom data (without ``frame_id``), checked for shape."""
+    if stored is None:
+        return None
+    scalars = (bool, int, float, str)
+    if not isinstance(stored, dict) or not all(
+        isinstance(value, scalars) for value in stored.values()
+    ):
+        kind = type(stored).__name__ if not isinstance(stored, dict) else 'an object with others'
+        raise BagError(
+            f'{path}: custom data {CUSTOM_PARAMETERS} is {kind}, expected an object of '
+            'parameter values (numbers, text, booleans)'
+        )
+    return {k: v for k, v in stored.items() if k != 'frame_id'}
+
+
+def _replay_record(
+    path: Path, info: object
+) -> tuple[dict[str, int], dict[str, list[dict[str, Any]]]]:
+    """Contact counts and events from the replay's custom data, checked for shape."""
+    if info is None:
+        return {}, {}
+
+    def refuse(what: str) -> BagError:
+        return BagError(f'{path}: custom data {CUSTOM_REPLAY}: {what}')
+
+    if not isinstance(info, dict):
+        raise refuse(f'is a {type(info).__name__}, expected an object')
+    contacts = info.get('contacts', {})
+    if not isinstance(contacts, dict) or not all(
+        isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in contacts.values()
+    ):
+        raise refuse('contacts is not an object of counts per axis')
+    events = info.get('contact_events', {})
+    number = (int, float)
+    if not isinstance(events, dict) or not all(
+        isinstance(series, list)
+        and all(
+            isinstance(event, dict)
+            and isinstance(event.get('impact_speed_m_per_s'), number)
+            and isinstance(event.get('t_ns'), int)
+            for event in series
+        )
+        for series in events.values()
+    ):
+        raise refuse('contact_events is not an object of event lists per axis')
+    return dict(contacts), dict(events)
 
 
 def _beyond_the_paper(sensor: Sensor) -> str:
@@ -134,14 +200,21 @@ def _beyond_the_paper(sensor: Sensor) -> str:
 
 
 def _vectors(reader: BagReader, topic: str, field: str) -> tuple[IntArray, FloatArray]:
-    """Stamps [int ns] and the Vector3 ``field`` of every message of ``topic``, stamp-sorted."""
+    """Stamps [int ns] and the Vector3 ``field`` of every message of ``topic``, stamp-sorted.
+
+    Of several messages with one stamp the one later in the bag is kept.
+    """
     stamps, rows = [], []
     for _, stamp, message in reader.messages([topic]):
         vector = getattr(message, field)
         stamps.append(stamp)
         rows.append((vector.x, vector.y, vector.z))
-    order = np.argsort(np.array(stamps, dtype=np.int64), kind='stable')
-    return np.array(stamps, dtype=np.int64)[order], np.array(rows).reshape(-1, 3)[order]
+    times = np.array(stamps, dtype=np.int64)
+    order = np.argsort(times, kind='stable')
+    times, values = times[order], np.array(rows, dtype=np.float64).reshape(-1, 3)[order]
+    last = np.ones(times.size, dtype=bool)
+    last[:-1] = times[1:] != times[:-1]
+    return times[last], values[last]
 
 
 @dataclass(frozen=True)
@@ -474,9 +547,15 @@ def verdict(run: Run, axes: dict[str, dict[str, Value]]) -> str:
 
 
 def report(runs: list[Run]) -> dict[str, Any]:
-    """``{"axes": {...}, "files": [...]}``: the first run's axes, and every run's."""
+    """``{"axes": {...}, "files": [...]}``: the first run's axes, and every run's.
+
+    JSON as it is: a value that came out non-finite (from non-finite samples, say) is None,
+    and the axis's ``partial`` names it.
+    """
     files = []
     for run in runs:
         axes = analyze(run)
-        files.append({'path': str(run.path), 'axes': axes, 'verdict': verdict(run, axes)})
+        found = verdict(run, axes)
+        clean = {axis: with_note(values) for axis, values in axes.items()}
+        files.append({'path': str(run.path), 'axes': clean, 'verdict': found})
     return {'axes': files[0]['axes'], 'files': files}

@@ -116,13 +116,13 @@ def _main(argv: Sequence[str] | None) -> int:
                     made.append(plots.spectrum_figure(item, column, out))
                     made.append(plots.aliasing_figure(item, column, out))
                     made.append(plots.front_end_figure(item, column, out))
-        (out / 'report.json').write_text(json.dumps(document, indent=2) + '\n')
+        (out / 'report.json').write_text(json.dumps(document, indent=2, allow_nan=False) + '\n')
         (out / 'report.md').write_text(_markdown(files, made))
         # With --json, stdout is the JSON alone (``analyze ... --json | jq``).
         status = sys.stderr if args.json else sys.stdout
         print(f'{out / "report.md"}: {len(files)} runs, {len(made)} figures', file=status)
     if args.json:
-        json.dump(document, sys.stdout, indent=2)
+        json.dump(document, sys.stdout, indent=2, allow_nan=False)  # report(): never NaN
         sys.stdout.write('\n')
     elif not args.out:
         for entry in files:

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..design import Figure, design_figures, modelling_notes, monte_carlo
+from ..finite import with_note
 from ..sensor import Sensor
 from .common import ArgumentParser, add_parameter_options, run, sensor_params
 
@@ -130,8 +131,9 @@ def _main(argv: Sequence[str] | None) -> int:
                 **figures[axis],
                 'monte_carlo': {'samples': args.monte_carlo, 'seed': args.seed, **rows},
             }
-    if args.json:
-        json.dump(figures, sys.stdout, indent=2)
+    if args.json:  # a non-finite figure is null, and the axis's 'partial' names it
+        clean = {axis: with_note(values) for axis, values in figures.items()}
+        json.dump(clean, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write('\n')
     else:
         print(format_table(figures, modelling_notes(sensor.params)))
