@@ -50,7 +50,8 @@ from .trajectory import ContactEvent
 
 CHUNK: Final = 65_536
 #: Output samples a replay writes unless told otherwise (``--max-samples``): about 5.7 GB of
-#: bag and two minutes here.
+#: bag, 2 to 6 minutes on this 2-core machine (8e4 samples/s idle, 3e4 loaded); peak RSS is
+#: flat in the count (measured: 189 MB at 2e6 samples, 199 MB at 2e7).
 MAX_SAMPLES: Final = 10_000_000
 #: Bytes of output bag per sample (three messages, empty frame_id): 570 measured with mcap,
 #: 552 with sqlite3; for the size a refused replay would have had.
