@@ -595,6 +595,8 @@ def load_parameter_file(path: str | Path, *, namespace: str = '/') -> dict[str, 
         document = yaml.load(path.read_text(encoding='utf-8'), Loader=_RclLoader)
     except OSError as error:
         raise MemsAccelError(f'{path}: cannot read: {error.strerror}') from None
+    except UnicodeDecodeError as error:  # binary garbage: not a YAML file at all
+        raise MemsAccelError(f'{path}: not UTF-8 text (byte {error.start}): not YAML') from None
     except yaml.YAMLError as error:
         reason = str(error).splitlines()[0]
         raise MemsAccelError(f'{path}: not valid YAML: {reason}') from None
