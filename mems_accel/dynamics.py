@@ -120,27 +120,45 @@ class Oscillator:
         )
 
     @cached_property
+    def overdamped_rates_per_s(self) -> tuple[float, float]:
+        """The decay rates ``(s, f)``, ``s < f``, of an overdamped axis [1/s].
+
+        ``s = w_n^2 / (sigma + g)`` and ``f = sigma + g`` (``s f = w_n^2``). The step
+        response ``j1 = (1 - hc - sigma hs) / w_n^2`` is then summed as
+        ``((1 - e^(-s tau)) / s - (1 - e^(-f tau)) / f) / (f - s)``: the difference form
+        cancels to ``eps / (s tau)`` of the static value when ``f >> s`` (heavy damping,
+        where ``x`` creeps at the slow rate).
+        """
+        sigma = self.decay_rate_per_s
+        gamma = math.sqrt(-self.damped_frequency_squared)
+        return self.natural_frequency_rad_per_s**2 / (sigma + gamma), sigma + gamma
+
+    @cached_property
     def fastest_pole_per_s(self) -> float:
         """The largest pole magnitude [1/s]: ``w_n`` unless overdamped."""
         return max(abs(pole) for pole in self.poles_per_s)
 
     @cached_property
     def series_coefficients(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """Taylor coefficients of ``j1 / tau^2`` and ``j2 / tau^3``, highest power first.
+        """Taylor coefficients of ``j1 / tau^2``, ``j2 / tau^3`` in ``z = p tau``, highest first.
 
-        ``hs = sum a_n tau^n / n!`` with ``a_0 = 0, a_1 = 1``,
-        ``a_(n+2) = -2 sigma a_(n+1) - w_n^2 a_n``; ``j1 = sum a_n tau^(n+1) / (n+1)!``,
-        ``j2 = sum a_n tau^(n+2) / (n+2)!``.
+        ``p`` is :attr:`fastest_pole_per_s`. ``hs = sum a_n tau^n / n!`` with ``a_0 = 0,
+        a_1 = 1``, ``a_(n+2) = -2 sigma a_(n+1) - w_n^2 a_n``; ``j1 = sum a_n tau^(n+1) / (n+1)!``,
+        ``j2 = sum a_n tau^(n+2) / (n+2)!``. The coefficients are those of the scaled
+        ``b_n = a_n / p^(n-1)`` (``b_(n+2) = -(2 sigma / p) b_(n+1) - (w_n / p)^2 b_n``, both
+        factors at most 2): ``a_n`` itself grows as ``(2 sigma)^n`` and overflows (inf, then
+        NaN in the sums) for the heavily overdamped axes the parameter ranges allow.
         """
-        sigma = self.decay_rate_per_s
-        wn2 = self.natural_frequency_rad_per_s**2
-        a = [0.0, 1.0]
+        p = self.fastest_pole_per_s
+        ratio_sigma = 2.0 * self.decay_rate_per_s / p
+        ratio_wn2 = (self.natural_frequency_rad_per_s / p) ** 2
+        b = [0.0, 1.0]
         for _ in range(_SERIES_TERMS):
-            a.append(-2.0 * sigma * a[-1] - wn2 * a[-2])
+            b.append(-ratio_sigma * b[-1] - ratio_wn2 * b[-2])
         top = range(_SERIES_TERMS, 0, -1)
         return (
-            tuple(a[n] / math.factorial(n + 1) for n in top),
-            tuple(a[n] / math.factorial(n + 2) for n in top),
+            tuple(b[n] / math.factorial(n + 1) for n in top),
+            tuple(b[n] / math.factorial(n + 2) for n in top),
         )
 
 
@@ -182,23 +200,30 @@ def forced_modes(
     a force ``m tau`` gives ``x = j2 = (tau - 2 sigma j1 - hs) / w_n^2`` (``j2' = j1``,
     ``j1' = hs``). Where ``|p| tau < SERIES_LIMIT`` both come from the Taylor series of the
     impulse response ``hs = sum a_n tau^n / n!``, ``a_0 = 0, a_1 = 1``,
-    ``a_(n+2) = -2 sigma a_(n+1) - w_n^2 a_n``, integrated term by term.
+    ``a_(n+2) = -2 sigma a_(n+1) - w_n^2 a_n``, integrated term by term (summed in
+    ``p tau``, see :attr:`Oscillator.series_coefficients`). Overdamped, ``j1`` is summed
+    without cancellation (:attr:`Oscillator.overdamped_rates_per_s`).
     ``free`` is ``modes(osc, tau_s)`` when the caller has it already.
     """
     tau = np.asarray(tau_s, dtype=np.float64)
     sigma = osc.decay_rate_per_s
     wn2 = osc.natural_frequency_rad_per_s**2
     hc, hs = modes(osc, tau) if free is None else free
-    j1 = (1.0 - hc - sigma * hs) / wn2
+    if osc.damped_frequency_squared < 0.0:  # see overdamped_rates_per_s
+        slow, fast = osc.overdamped_rates_per_s
+        j1 = (-np.expm1(-slow * tau) / slow + np.expm1(-fast * tau) / fast) / (fast - slow)
+    else:
+        j1 = (1.0 - hc - sigma * hs) / wn2
     j2 = (tau - 2.0 * sigma * j1 - hs) / wn2
     small = np.abs(tau) * osc.fastest_pole_per_s < SERIES_LIMIT
     if np.any(small):
         c1, c2 = osc.series_coefficients
         t = tau[small]
+        z = t * osc.fastest_pole_per_s
         j1 = np.where(small, 0.0, j1)
         j2 = np.where(small, 0.0, j2)
-        j1[small] = t * t * np.polyval(c1, t)
-        j2[small] = t * t * t * np.polyval(c2, t)
+        j1[small] = t * t * np.polyval(c1, z)
+        j2[small] = t * t * t * np.polyval(c2, z)
     return j1, j2
 
 
@@ -271,14 +296,21 @@ def propagate_scalar(
         hs = slow * -math.expm1(-2.0 * gamma * tau_s) / gamma
     if abs(tau_s) * osc.fastest_pole_per_s < SERIES_LIMIT:
         c1, c2 = osc.series_coefficients
+        z = tau_s * osc.fastest_pole_per_s
         p1 = p2 = 0.0
         for a1, a2 in zip(c1, c2, strict=True):
-            p1 = p1 * tau_s + a1
-            p2 = p2 * tau_s + a2
+            p1 = p1 * z + a1
+            p2 = p2 * z + a2
         j1 = tau_s * tau_s * p1
         j2 = tau_s * tau_s * tau_s * p2
     else:
-        j1 = (1.0 - hc - sigma * hs) / wn2
+        if wd2 < 0.0:
+            slow, fast = osc.overdamped_rates_per_s
+            j1 = (-math.expm1(-slow * tau_s) / slow + math.expm1(-fast * tau_s) / fast) / (
+                fast - slow
+            )
+        else:
+            j1 = (1.0 - hc - sigma * hs) / wn2
         j2 = (tau_s - 2.0 * sigma * j1 - hs) / wn2
     u0 = force_n / osc.mass_kg
     u1 = slope_n_per_s / osc.mass_kg

@@ -10,7 +10,11 @@ evaluated from the start of its piece, so the stops add no drift.
 Contacts are found without stepping the dynamics: a cheap bound on ``|x|`` over the interval
 rules most intervals out; otherwise the interval is scanned at a fraction of the oscillation
 period, extrema are located where the velocity changes sign, and the crossing time is refined
-with Brent's method.
+with Brent's method. An overdamped axis (fast pole at least ``_BRACKET_RATIO`` times the slow
+one) is not scanned: its closed form is two exponentials plus a line, with at most one
+inflection and one extremum on each side of it, so the crossing is bracketed exactly from a
+handful of evaluations, whatever the damping (a scan at the fast time constant took
+terabytes at b = 1 N s/m).
 """
 
 from __future__ import annotations
@@ -30,6 +34,9 @@ Real = float | FloatArray
 #: A displacement beyond ``gap * (1 + CONTACT_TOLERANCE)`` counts as reaching the stop.
 CONTACT_TOLERANCE = 1e-12
 _SCAN_CHUNK = 65_536
+#: Overdamped with the fast pole at least this many times the slow one: contacts are bracketed
+#: from the closed form (:meth:`AxisTrajectory._first_contact_overdamped`), not scanned.
+_BRACKET_RATIO = 3.0
 
 
 @dataclass(frozen=True)
@@ -90,7 +97,7 @@ def _scan_step_s(osc: Oscillator) -> float:
 
 
 def _homogeneous_bound(osc: Oscillator) -> tuple[float, float]:
-    """Upper bounds of ``|hc|`` and ``|hs|`` over tau >= 0."""
+    """Upper bounds of ``|hc|`` and ``|hs|`` over tau >= 0 (undamped or critical)."""
     sigma = osc.decay_rate_per_s
     wd = osc.damped_frequency_rad_per_s
     if sigma == 0.0:
@@ -128,8 +135,17 @@ def contact_bound(
     if wd is not None:  # e0 hc + c1 hs = A e^(-sigma tau) cos(w_d tau - phi)
         amplitude = np.hypot(e0, (de0 + sigma * e0) / wd) * np.exp(-sigma * tau_a_s)
         return np.asarray(ends + amplitude, dtype=np.float64)
-    bound_c, bound_s = _homogeneous_bound(osc)
-    homogeneous = np.abs(e0) * bound_c + np.abs(de0 + sigma * e0) * bound_s
+    if osc.damped_frequency_squared < 0.0:
+        # hc = (e^(-s tau) + e^(-f tau)) / 2 <= e^(-s tau_a), and
+        # hs = (e^(-s tau) - e^(-f tau)) / (f - s) <= min(e^(-s tau_a) / (f - s), 1 / (e s))
+        # (the second from hs <= tau e^(-s tau)); the first is the tight one when f >> s.
+        slow, fast = osc.overdamped_rates_per_s
+        decay = np.exp(-slow * np.asarray(tau_a_s, dtype=np.float64))
+        bound_s = np.minimum(decay / (fast - slow), 1.0 / (math.e * slow))
+        homogeneous = np.abs(e0) * decay + np.abs(de0 + sigma * e0) * bound_s
+        return np.asarray(ends + homogeneous, dtype=np.float64)
+    bound_c, bound_s_critical = _homogeneous_bound(osc)
+    homogeneous = np.abs(e0) * bound_c + np.abs(de0 + sigma * e0) * bound_s_critical
     return np.asarray(ends + homogeneous, dtype=np.float64)
 
 
@@ -328,6 +344,10 @@ class AxisTrajectory:
         limit = self.gap_m * (1.0 + CONTACT_TOLERANCE)
         if bound <= limit:
             return None
+        if osc.damped_frequency_squared < 0.0:
+            slow, fast = osc.overdamped_rates_per_s
+            if fast >= _BRACKET_RATIO * slow:
+                return self._first_contact_overdamped(piece, tau_a, tau_b, limit)
         step = _scan_step_s(osc)
         count = max(2, math.ceil((tau_b - tau_a) / step) + 1)
         grid_all = np.linspace(tau_a, tau_b, count)
@@ -349,6 +369,80 @@ class AxisTrajectory:
             if hit is not None:
                 return hit
         return None
+
+    def _first_contact_overdamped(
+        self, piece: Piece, tau_a: float, tau_b: float, limit: float
+    ) -> tuple[float, int] | None:
+        """:meth:`_first_contact` of an overdamped axis, from the shape of its closed form.
+
+        Over a piece ``x = c0 + c1 tau + A e^(-s tau) + B e^(-f tau)``, so
+        ``x'' = P e^(-s tau) + Q e^(-f tau)`` changes sign at most once, at
+        ``tau* = ln(-Q / P) / (f - s)``. On each side of it x is convex or concave and
+        ``x'`` monotone: x has at most one extremum there, which the tangents at the two
+        ends bound (a concave x lies below both). Only a stretch whose ends or tangent bound
+        pass the stop needs a root: Brent's method on a bracket where x is monotone, so the
+        cost is a few dozen evaluations whatever the damping (no grid at the fast time
+        constant ``1 / f``, which is below 1e-13 s at b = 1 N s/m for the paper's device).
+        """
+        osc = self.osc
+        slow, fast = osc.overdamped_rates_per_s
+        state = piece.state
+        x0, v0 = state.x_m, state.v_m_per_s
+        u0 = piece.force_n / osc.mass_kg
+        u1 = piece.slope_n_per_s / osc.mass_kg
+        # x''(0) = P + Q and x'''(0) = -s P - f Q, written without the large b / m terms.
+        p_slow = (u1 - slow * u0 + slow * slow * (v0 + fast * x0)) / (fast - slow)
+        q_fast = (fast * u0 - fast * fast * (v0 + slow * x0) - u1) / (fast - slow)
+        breaks = [tau_a]
+        if p_slow * q_fast < 0.0 and abs(q_fast) > abs(p_slow):
+            inflection = math.log(-q_fast / p_slow) / (fast - slow)
+            if tau_a < inflection < tau_b:
+                breaks.append(inflection)
+        breaks.append(tau_b)
+        lo = tau_a
+        x_lo, v_lo = self._x(piece, lo)
+        for hi in breaks[1:]:
+            x_hi, v_hi = self._x(piece, hi)
+            hit = self._contact_on_stretch(piece, (lo, x_lo, v_lo), (hi, x_hi, v_hi), limit)
+            if hit is not None:
+                return hit
+            lo, x_lo, v_lo = hi, x_hi, v_hi
+        return None
+
+    def _contact_on_stretch(
+        self,
+        piece: Piece,
+        start: tuple[float, float, float],
+        end: tuple[float, float, float],
+        limit: float,
+    ) -> tuple[float, int] | None:
+        """The first contact on a stretch where x is convex or concave (``(tau, x, v)`` ends)."""
+        lo, x_lo, v_lo = start
+        hi, x_hi, v_hi = end
+        turn = None
+        if v_lo * v_hi < 0.0:  # one extremum inside; the tangents at the two ends bound it
+            cross = (x_hi - x_lo + v_lo * lo - v_hi * hi) / (v_lo - v_hi)
+            tangent = x_lo + v_lo * (cross - lo)
+            side = 1 if v_lo > 0.0 else -1  # rising to a maximum, or falling to a minimum
+            if side * tangent > limit or abs(x_hi) > limit:
+                turn = float(brentq(lambda t: self._x(piece, t)[1], lo, hi, xtol=1e-18))
+                if side * self._x(piece, turn)[0] > limit:
+                    return self._crossing(piece, lo, turn, side)
+        if abs(x_hi) <= limit:
+            return None
+        side = 1 if x_hi > 0.0 else -1
+        return self._crossing(piece, lo if turn is None else turn, hi, side)
+
+    def _crossing(self, piece: Piece, lo: float, hi: float, side: int) -> tuple[float, int]:
+        """Where x, monotone on ``[lo, hi]``, reaches the stop on ``side`` (past it at hi)."""
+        target = self.gap_m
+        start = side * self._x(piece, lo)[0]
+        if start >= target:  # at the stop already (just released): the limit decides
+            target = self.gap_m * (1.0 + CONTACT_TOLERANCE)
+            if start >= target:
+                return hi, side
+        tau = brentq(lambda t: side * self._x(piece, t)[0] - target, lo, hi, xtol=1e-18)
+        return float(tau), side
 
     def _x(self, piece: Piece, tau: float) -> tuple[float, float]:
         return propagate_scalar(
