@@ -17,7 +17,7 @@ or in the future acts on arrival instead and is counted. A zero stamp means "now
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -29,7 +29,7 @@ from .inputs import InputSegments, hold_commands
 from .model import AxisModel
 from .params import InputHold
 from .readout import Readout
-from .trajectory import AxisTrajectory
+from .trajectory import AxisState, AxisTrajectory
 
 CommandKind = Literal['accel', 'force']
 Outcome = Literal['applied', 'late', 'future', 'rejected']
@@ -61,6 +61,8 @@ class Counters:
     contacts: int = 0
     last_rejection: str = ''
     last_impact_speed_m_per_s: float = 0.0
+    #: Times a non-finite state was found and the model reset to rest (an ERROR: a bug).
+    nonfinite_resets: int = 0
     per_axis_contacts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(AXES, 0))
 
 
@@ -264,7 +266,8 @@ class LiveSensor:
     ) -> None:
         """Switch to new axis models and hold at the last sample, with no jump in the state.
 
-        ``rate_hz``: a new output rate for the readout's white noise band.
+        ``rate_hz``: a new output rate for the readout's white noise band. A state that is
+        not finite (never expected: see :meth:`sample`) restarts at rest instead.
         """
         states = {axis: self._trajectories[axis].state_at(self._last_ns) for axis in AXES}
         self._anchor_ns = self._last_ns
@@ -274,15 +277,47 @@ class LiveSensor:
         self.axes = dict(axes)
         self.hold = hold
         self.readout.retune(self.axes, rate_hz=rate_hz or self.readout.rate_hz)
+        if not _all_finite(states.values(), self._anchor_filters.values()):
+            self._reset_to_rest()
+            return
         self._rebuild()
 
     # -- samples ----------------------------------------------------------------------------
 
     def sample(self, t_ns: int) -> Sample:
-        """The sensor at ``t_ns`` (non-decreasing from call to call)."""
+        """The sensor at ``t_ns`` (non-decreasing from call to call).
+
+        Every value is finite: the closed forms are written to stay finite over the parameter
+        ranges and commands that would leave them are refused, so a non-finite state is a bug.
+        As a safety net it is caught here: the model restarts at rest at ``t_ns`` with no
+        input (until the next command), and ``counters.nonfinite_resets`` counts it.
+        """
         t_ns = max(t_ns, self._last_ns)
         self._last_ns = t_ns
         self._now_ns = max(self._now_ns, t_ns)
+        sample = self._sample(t_ns)
+        if not _finite_sample(sample):
+            self._reset_to_rest()
+            sample = self._sample(t_ns)
+            if not _finite_sample(sample):  # the readout's own state (noise): a fresh chain
+                settings = self.readout.settings
+                self.readout = Readout(self.axes, settings, rate_hz=self.readout.rate_hz)
+                sample = self._sample(t_ns)
+        return sample
+
+    def _reset_to_rest(self) -> None:
+        """Restart at rest at the last sample, with no command (counted)."""
+        self.counters.nonfinite_resets += 1
+        self._anchor_ns = self._last_ns
+        self._anchor_states = {axis: self.axes[axis].rest_state for axis in AXES}
+        front = self.readout.settings.front
+        self._anchor_filters = {
+            axis: front.rest_state(self._anchor_states[axis].x_m) for axis in AXES
+        }
+        self._commands = {'accel': [], 'force': []}
+        self._rebuild()
+
+    def _sample(self, t_ns: int) -> Sample:
         x, v, y, stop = [], [], [], []
         before = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         for axis in AXES:
@@ -378,6 +413,30 @@ class LiveSensor:
             axis: () if walker.observer is None else walker.observer.state
             for axis, walker in walkers.items()
         }
+
+
+def _all_finite(*groups: Iterable[object]) -> bool:
+    """Whether every number in the groups (states, tuples of floats) is finite."""
+    for group in groups:
+        for item in group:
+            if isinstance(item, AxisState):
+                values: Iterable[float] = (item.x_m, item.v_m_per_s)
+            else:
+                values = item  # type: ignore[assignment]
+            if not all(math.isfinite(value) for value in values):
+                return False
+    return True
+
+
+def _finite_sample(sample: Sample) -> bool:
+    return _all_finite(
+        [
+            sample.displacement_m,
+            sample.velocity_m_per_s,
+            sample.capacitance_f,
+            sample.acceleration_mps2,
+        ]
+    )
 
 
 def seconds_to_ns(seconds: float) -> int:

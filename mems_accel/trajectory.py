@@ -34,6 +34,7 @@ Real = float | FloatArray
 #: A displacement beyond ``gap * (1 + CONTACT_TOLERANCE)`` counts as reaching the stop.
 CONTACT_TOLERANCE = 1e-12
 _SCAN_CHUNK = 65_536
+_SPLIT = 16
 #: Overdamped with the fast pole at least this many times the slow one: contacts are bracketed
 #: from the closed form (:meth:`AxisTrajectory._first_contact_overdamped`), not scanned.
 _BRACKET_RATIO = 3.0
@@ -348,9 +349,41 @@ class AxisTrajectory:
             slow, fast = osc.overdamped_rates_per_s
             if fast >= _BRACKET_RATIO * slow:
                 return self._first_contact_overdamped(piece, tau_a, tau_b, limit)
+        return self._scan_range(piece, tau_a, tau_b, limit, bound)
+
+    def _scan_range(
+        self, piece: Piece, tau_a: float, tau_b: float, limit: float, bound: float
+    ) -> tuple[float, int] | None:
+        """:meth:`_first_contact` by a scan at a fraction of the period, ``|x| <= bound``.
+
+        An interval longer than ``_SCAN_CHUNK`` scan steps is cut into ``_SPLIT`` parts, and
+        only the parts whose own :func:`contact_bound` reaches the stop are searched, in time
+        order: the cost grows with the log of the interval over the period, not with the
+        interval (a 1 ms sample at w_n = 1e12 rad/s, the stiffest and lightest axis the
+        ranges allow, would be 1e9 scan points).
+        """
+        osc = self.osc
         step = _scan_step_s(osc)
         count = max(2, math.ceil((tau_b - tau_a) / step) + 1)
-        grid_all = np.linspace(tau_a, tau_b, count)
+        if count > _SCAN_CHUNK + 1:
+            state = piece.state
+            edges = np.linspace(tau_a, tau_b, _SPLIT + 1)
+            bounds = contact_bound(
+                osc,
+                state.x_m,
+                state.v_m_per_s,
+                piece.force_n,
+                piece.slope_n_per_s,
+                edges[:-1],
+                edges[1:],
+            )
+            for i in np.flatnonzero(bounds > limit).tolist():
+                lo, hi = float(edges[i]), float(edges[i + 1])
+                hit = self._scan_range(piece, lo, hi, limit, float(bounds[i]))
+                if hit is not None:
+                    return hit
+            return None
+        grid = np.linspace(tau_a, tau_b, count)
         # Between two scan points an extremum rises above the sampled values by at most
         # A (1 - cos(w_d h)) (oscillation) plus |x_p'| h (ramp); only intervals whose samples
         # come that close to the stop are refined.
@@ -363,12 +396,7 @@ class AxisTrajectory:
                 bound * (1.0 - math.cos(min(wd * h, math.pi)))
                 + abs(piece.slope_n_per_s / osc.stiffness_n_per_m) * h
             )
-        for first in range(0, count - 1, _SCAN_CHUNK):
-            grid = grid_all[first : first + _SCAN_CHUNK + 1]
-            hit = self._scan(piece, grid, limit, margin)
-            if hit is not None:
-                return hit
-        return None
+        return self._scan(piece, grid, limit, margin)
 
     def _first_contact_overdamped(
         self, piece: Piece, tau_a: float, tau_b: float, limit: float

@@ -368,6 +368,10 @@ class SensorNode(Node):
         else:
             model_level = _OK
             model_text = 'undamped: never settles' if undamped else 'ok'
+        resets = counters.nonfinite_resets if counters else 0
+        model_values['nonfinite_resets'] = str(resets)
+        if resets:
+            model_level, model_text = _ERROR, f'non-finite state reset to rest {resets}x'
         rejected = counters.rejected if counters else 0
         late = (counters.late + counters.future) if counters else 0
         input_values = {
