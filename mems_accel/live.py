@@ -16,6 +16,7 @@ or in the future acts on arrival instead and is counted. A zero stamp means "now
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -168,6 +169,7 @@ class LiveSensor:
             {key: list(value) for key, value in self._commands.items()},
             self._trajectories,
             self._trailing,
+            dict(self._segments),
         )
         self._advance_anchor(min(stamp_ns, now - self.max_command_latency_ns))
         stamp_ns = max(stamp_ns, self._anchor_ns)
@@ -183,6 +185,7 @@ class LiveSensor:
                 self._commands,
                 self._trajectories,
                 self._trailing,
+                self._segments,
             ) = saved
             return self._reject(f'{kind} command {triple} would drive the state non-finite')
         return self._count(outcome)
@@ -319,7 +322,7 @@ class LiveSensor:
 
     def _sample(self, t_ns: int) -> Sample:
         x, v, y, stop = [], [], [], []
-        before = sum(len(self._trajectories[axis].contacts) for axis in AXES)
+        contacts = 0
         for axis in AXES:
             trajectory = self._trajectories[axis]
             known = len(trajectory.contacts)
@@ -329,12 +332,13 @@ class LiveSensor:
             for event in trajectory.contacts[known:]:
                 self.counters.per_axis_contacts[axis] += 1
                 self.counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
+            contacts += len(trajectory.contacts) - known
+            trajectory.contacts.clear()  # counted: the walker need not keep them
             x.append(state.x_m)
             v.append(state.v_m_per_s)
             stop.append(state.stop)
-        after = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         self._at_stop = tuple(stop)
-        self.counters.contacts += after - before
+        self.counters.contacts += contacts
         front = (y[0], y[1], y[2]) if y else None
         displacement, capacitance, reading = self.readout.sample(t_ns, (x[0], x[1], x[2]), front)
         return Sample(
@@ -354,15 +358,33 @@ class LiveSensor:
         if target_ns <= self._anchor_ns:
             return
         self._anchor_states = {axis: self._trailing[axis].state_at(target_ns) for axis in AXES}
+        for walker in self._trailing.values():
+            walker.contacts.clear()  # the sample walkers count them
         self._anchor_filters = self._filter_states(self._trailing)
         self._anchor_ns = target_ns
         self._trim()
 
     def _trim(self) -> None:
-        for kind, stream in self._commands.items():
-            before = [item for item in stream if item[0] <= self._anchor_ns]
-            after = [item for item in stream if item[0] > self._anchor_ns]
-            self._commands[kind] = before[-_HISTORY:] + after
+        """Forget what the anchor has passed: the history stays within the latency window.
+
+        Kept: the commands after the anchor and ``_HISTORY`` before it (a first-order
+        hold's slope), and the input from the segment that holds at the anchor on. Everything
+        a rebuild or a late command can still need starts at the anchor, so memory and the
+        cost per command stay flat however long the node runs.
+        """
+        anchor = self._anchor_ns
+        for stream in self._commands.values():
+            first = bisect.bisect_right(stream, anchor, key=lambda item: item[0])
+            if first > _HISTORY:
+                del stream[: first - _HISTORY]
+        for axis, segments in self._segments.items():
+            first = int(np.searchsorted(segments.start_ns, anchor, side='right')) - 1
+            if first > 0:
+                self._segments[axis] = InputSegments(
+                    segments.start_ns[first:].copy(),
+                    segments.force_n[first:].copy(),
+                    segments.slope_n_per_s[first:].copy(),
+                )
 
     def _rebuild(self) -> None:
         segments = {axis: InputSegments.empty() for axis in AXES}

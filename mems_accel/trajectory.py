@@ -35,6 +35,8 @@ Real = float | FloatArray
 CONTACT_TOLERANCE = 1e-12
 _SCAN_CHUNK = 65_536
 _SPLIT = 16
+#: A walker drops the breakpoints it has passed once there are more than this many.
+_COMPACT = 64
 #: Overdamped with the fast pole at least this many times the slow one: contacts are bracketed
 #: from the closed form (:meth:`AxisTrajectory._first_contact_overdamped`), not scanned.
 _BRACKET_RATIO = 3.0
@@ -535,6 +537,17 @@ class AxisTrajectory:
         """Add a segment from ``start_ns``: after every breakpoint and every state asked."""
         self._segments = self._segments.appended(start_ns, force_n, slope_n_per_s)
 
+    def _compact(self) -> None:
+        """Forget the breakpoints already passed (a live walker takes commands forever)."""
+        keep = self._next - 1  # the current segment stays first
+        segments = self._segments
+        self._segments = InputSegments(
+            segments.start_ns[keep:].copy(),
+            segments.force_n[keep:].copy(),
+            segments.slope_n_per_s[keep:].copy(),
+        )
+        self._next = 1
+
     def state_at(self, t_ns: int) -> AxisState:
         """The state at ``t_ns``; calls must not go back in time."""
         starts = self._segments.start_ns
@@ -546,6 +559,8 @@ class AxisTrajectory:
             slope = float(self._segments.slope_n_per_s[self._next])
             self._next += 1
             self._start(Piece(boundary, 0.0, state, force, slope))
+        if self._next > _COMPACT:
+            self._compact()
         self._run_until(t_ns)
         self.last_ns = max(self.last_ns, t_ns)
         tau = self._tau(t_ns)

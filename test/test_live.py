@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -165,3 +166,53 @@ def test_streamed_commands_match_the_offline_simulation() -> None:
     np.testing.assert_allclose(
         np.array(xs)[final], offline.displacement_m[final], rtol=0, atol=1e-12 * X.rest_gap_m
     )
+
+
+def _deep_size_b(root: object) -> int:
+    """Bytes of every object reachable from ``root`` (numpy arrays with their data)."""
+    import gc
+    import sys
+    import types
+
+    seen: set[int] = set()
+    stack = [root]
+    total = 0
+    while stack:
+        item = stack.pop()
+        if id(item) in seen or isinstance(item, (type, types.ModuleType, types.FunctionType)):
+            continue
+        seen.add(id(item))
+        total += sys.getsizeof(item)
+        stack.extend(gc.get_referents(item))
+    return total
+
+
+def test_the_live_history_is_bounded_and_exact() -> None:
+    # Zero-stamp commands with changing values at 500 Hz, one sample after each: the load
+    # that grew the node's cost per command 16x over 1e5 commands (issue 17). Memory is
+    # measured as the size of everything the LiveSensor holds (tracemalloc slows this path
+    # 40x); the cost per command is the median over blocks of 1e4, in the same run.
+    count, block = 110_000, 10_000
+    sensor = Sensor.from_values({'damping_n_s_per_m': 1e-6})
+    rng = np.random.default_rng(3)
+    values = rng.normal(0.0, 300.0, (count, 3))  # reaches the stops on z now and then
+    stamps = T0 + np.arange(count, dtype=np.int64) * 2 * MS
+    rows = values.tolist()
+    live = LiveSensor(sensor.axes, start_ns=T0)
+    xs = np.zeros((count, 3))
+    cost = np.zeros(count)
+    sizes = {}
+    for k, t in enumerate(stamps.tolist()):
+        start = time.perf_counter()
+        live.command('accel', 0, rows[k], now_ns=t)
+        xs[k] = live.sample(t + MS).displacement_m
+        cost[k] = time.perf_counter() - start
+        if k + 1 in (block, count):
+            sizes[k + 1] = _deep_size_b(live)
+    assert live.counters.contacts > 100, 'the case must reach the stops'
+    assert sizes[count] < 1.1 * sizes[block] + 64_000, sizes
+    first, last = np.median(cost[:block]), np.median(cost[-block:])
+    assert last < 2.0 * first, (first, last)
+    offline = sensor.simulate(stamps + MS, start_ns=T0, accel_mps2=Commands(stamps, values))
+    scale = np.abs(offline.displacement_m).max()
+    np.testing.assert_allclose(xs, offline.displacement_m, rtol=0, atol=1e-12 * scale)
