@@ -152,6 +152,35 @@ def contact_bound(
     return np.asarray(ends + homogeneous, dtype=np.float64)
 
 
+def contact_bound_scalar(
+    osc: Oscillator,
+    x0_m: float,
+    v0_m_per_s: float,
+    force_n: float,
+    slope_n_per_s: float,
+    tau_a_s: float,
+    tau_b_s: float,
+) -> float:
+    """:func:`contact_bound` of one interval in plain floats (every walker step asks it)."""
+    k = osc.stiffness_n_per_m
+    x_start = (force_n - osc.damping_n_s_per_m * slope_n_per_s / k) / k
+    v_part = slope_n_per_s / k
+    e0 = x0_m - x_start
+    de0 = v0_m_per_s - v_part
+    ends = max(abs(x_start + v_part * tau_a_s), abs(x_start + v_part * tau_b_s))
+    sigma = osc.decay_rate_per_s
+    wd = osc.damped_frequency_rad_per_s
+    if wd is not None:
+        return ends + math.hypot(e0, (de0 + sigma * e0) / wd) * math.exp(-sigma * tau_a_s)
+    if osc.damped_frequency_squared < 0.0:
+        slow, fast = osc.overdamped_rates_per_s
+        decay = math.exp(-slow * tau_a_s)
+        bound_s = min(decay / (fast - slow), 1.0 / (math.e * slow))
+        return ends + abs(e0) * decay + abs(de0 + sigma * e0) * bound_s
+    bound_c, bound_s_critical = _homogeneous_bound(osc)
+    return ends + abs(e0) * bound_c + abs(de0 + sigma * e0) * bound_s_critical
+
+
 class AxisTrajectory:
     """The exact motion of one axis under a piecewise-linear input, evaluated forward.
 
@@ -339,10 +368,8 @@ class AxisTrajectory:
             return None
         osc = self.osc
         state = piece.state
-        bound = float(
-            contact_bound(
-                osc, state.x_m, state.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau_a, tau_b
-            )
+        bound = contact_bound_scalar(
+            osc, state.x_m, state.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau_a, tau_b
         )
         limit = self.gap_m * (1.0 + CONTACT_TOLERANCE)
         if bound <= limit:

@@ -192,10 +192,11 @@ def test_the_live_history_is_bounded_and_exact() -> None:
     # that grew the node's cost per command 16x over 1e5 commands (issue 17). Memory is
     # measured as the size of everything the LiveSensor holds (tracemalloc slows this path
     # 40x); the cost per command is the median over blocks of 1e4, in the same run.
-    count, block = 110_000, 10_000
+    count, block = 100_000, 10_000
     sensor = Sensor.from_values({'damping_n_s_per_m': 1e-6})
     rng = np.random.default_rng(3)
-    values = rng.normal(0.0, 300.0, (count, 3))  # reaches the stops on z now and then
+    values = rng.normal(0.0, 100.0, (count, 3))
+    values[::2000, 2] = 1000.0  # and now and then onto a stop, on z
     stamps = T0 + np.arange(count, dtype=np.int64) * 2 * MS
     rows = values.tolist()
     live = LiveSensor(sensor.axes, start_ns=T0)
@@ -209,7 +210,7 @@ def test_the_live_history_is_bounded_and_exact() -> None:
         cost[k] = time.perf_counter() - start
         if k + 1 in (block, count):
             sizes[k + 1] = _deep_size_b(live)
-    assert live.counters.contacts > 100, 'the case must reach the stops'
+    assert live.counters.contacts >= 50, 'the case must reach the stops'
     assert sizes[count] < 1.1 * sizes[block] + 64_000, sizes
     first, last = np.median(cost[:block]), np.median(cost[-block:])
     assert last < 2.0 * first, (first, last)

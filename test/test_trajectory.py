@@ -128,3 +128,19 @@ def test_bounces_lose_one_minus_e_squared_of_their_energy(restitution: float) ->
     )
     assert run.x_m.max() <= GAP  # never past the stop
     assert len(run.contacts) == len(speeds)
+
+
+@pytest.mark.parametrize('zeta', [0.0, 0.3, 1.0, 3.0, 1e4])
+def test_the_scalar_contact_bound_is_the_vector_one(zeta: float) -> None:
+    from mems_accel.trajectory import contact_bound, contact_bound_scalar
+
+    osc = Oscillator(
+        stiffness_n_per_m=K,
+        mass_kg=OSC.mass_kg,
+        damping_n_s_per_m=2 * zeta * math.sqrt(K * OSC.mass_kg),
+    )
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        args = (*(rng.normal(0.0, 1.0, 4) * [GAP, 1e-3, K * GAP, 1e-3]), *sorted(rng.random(2)))
+        vector = float(contact_bound(osc, *args))
+        assert contact_bound_scalar(osc, *args) == pytest.approx(vector, rel=1e-14)
