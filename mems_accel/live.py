@@ -16,8 +16,9 @@ or in the future acts on arrival instead and is counted. A zero stamp means "now
 
 from __future__ import annotations
 
+import bisect
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -29,7 +30,7 @@ from .inputs import InputSegments, hold_commands
 from .model import AxisModel
 from .params import InputHold
 from .readout import Readout
-from .trajectory import AxisTrajectory
+from .trajectory import AxisState, AxisTrajectory
 
 CommandKind = Literal['accel', 'force']
 Outcome = Literal['applied', 'late', 'future', 'rejected']
@@ -61,6 +62,8 @@ class Counters:
     contacts: int = 0
     last_rejection: str = ''
     last_impact_speed_m_per_s: float = 0.0
+    #: Times a non-finite state was found and the model reset to rest (an ERROR: a bug).
+    nonfinite_resets: int = 0
     per_axis_contacts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(AXES, 0))
 
 
@@ -166,6 +169,7 @@ class LiveSensor:
             {key: list(value) for key, value in self._commands.items()},
             self._trajectories,
             self._trailing,
+            dict(self._segments),
         )
         self._advance_anchor(min(stamp_ns, now - self.max_command_latency_ns))
         stamp_ns = max(stamp_ns, self._anchor_ns)
@@ -181,6 +185,7 @@ class LiveSensor:
                 self._commands,
                 self._trajectories,
                 self._trailing,
+                self._segments,
             ) = saved
             return self._reject(f'{kind} command {triple} would drive the state non-finite')
         return self._count(outcome)
@@ -264,7 +269,8 @@ class LiveSensor:
     ) -> None:
         """Switch to new axis models and hold at the last sample, with no jump in the state.
 
-        ``rate_hz``: a new output rate for the readout's white noise band.
+        ``rate_hz``: a new output rate for the readout's white noise band. A state that is
+        not finite (never expected: see :meth:`sample`) restarts at rest instead.
         """
         states = {axis: self._trajectories[axis].state_at(self._last_ns) for axis in AXES}
         self._anchor_ns = self._last_ns
@@ -274,17 +280,49 @@ class LiveSensor:
         self.axes = dict(axes)
         self.hold = hold
         self.readout.retune(self.axes, rate_hz=rate_hz or self.readout.rate_hz)
+        if not _all_finite(states.values(), self._anchor_filters.values()):
+            self._reset_to_rest()
+            return
         self._rebuild()
 
     # -- samples ----------------------------------------------------------------------------
 
     def sample(self, t_ns: int) -> Sample:
-        """The sensor at ``t_ns`` (non-decreasing from call to call)."""
+        """The sensor at ``t_ns`` (non-decreasing from call to call).
+
+        Every value is finite: the closed forms are written to stay finite over the parameter
+        ranges and commands that would leave them are refused, so a non-finite state is a bug.
+        As a safety net it is caught here: the model restarts at rest at ``t_ns`` with no
+        input (until the next command), and ``counters.nonfinite_resets`` counts it.
+        """
         t_ns = max(t_ns, self._last_ns)
         self._last_ns = t_ns
         self._now_ns = max(self._now_ns, t_ns)
+        sample = self._sample(t_ns)
+        if not _finite_sample(sample):
+            self._reset_to_rest()
+            sample = self._sample(t_ns)
+            if not _finite_sample(sample):  # the readout's own state (noise): a fresh chain
+                settings = self.readout.settings
+                self.readout = Readout(self.axes, settings, rate_hz=self.readout.rate_hz)
+                sample = self._sample(t_ns)
+        return sample
+
+    def _reset_to_rest(self) -> None:
+        """Restart at rest at the last sample, with no command (counted)."""
+        self.counters.nonfinite_resets += 1
+        self._anchor_ns = self._last_ns
+        self._anchor_states = {axis: self.axes[axis].rest_state for axis in AXES}
+        front = self.readout.settings.front
+        self._anchor_filters = {
+            axis: front.rest_state(self._anchor_states[axis].x_m) for axis in AXES
+        }
+        self._commands = {'accel': [], 'force': []}
+        self._rebuild()
+
+    def _sample(self, t_ns: int) -> Sample:
         x, v, y, stop = [], [], [], []
-        before = sum(len(self._trajectories[axis].contacts) for axis in AXES)
+        contacts = 0
         for axis in AXES:
             trajectory = self._trajectories[axis]
             known = len(trajectory.contacts)
@@ -294,12 +332,13 @@ class LiveSensor:
             for event in trajectory.contacts[known:]:
                 self.counters.per_axis_contacts[axis] += 1
                 self.counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
+            contacts += len(trajectory.contacts) - known
+            trajectory.contacts.clear()  # counted: the walker need not keep them
             x.append(state.x_m)
             v.append(state.v_m_per_s)
             stop.append(state.stop)
-        after = sum(len(self._trajectories[axis].contacts) for axis in AXES)
         self._at_stop = tuple(stop)
-        self.counters.contacts += after - before
+        self.counters.contacts += contacts
         front = (y[0], y[1], y[2]) if y else None
         displacement, capacitance, reading = self.readout.sample(t_ns, (x[0], x[1], x[2]), front)
         return Sample(
@@ -319,15 +358,33 @@ class LiveSensor:
         if target_ns <= self._anchor_ns:
             return
         self._anchor_states = {axis: self._trailing[axis].state_at(target_ns) for axis in AXES}
+        for walker in self._trailing.values():
+            walker.contacts.clear()  # the sample walkers count them
         self._anchor_filters = self._filter_states(self._trailing)
         self._anchor_ns = target_ns
         self._trim()
 
     def _trim(self) -> None:
-        for kind, stream in self._commands.items():
-            before = [item for item in stream if item[0] <= self._anchor_ns]
-            after = [item for item in stream if item[0] > self._anchor_ns]
-            self._commands[kind] = before[-_HISTORY:] + after
+        """Forget what the anchor has passed: the history stays within the latency window.
+
+        Kept: the commands after the anchor and ``_HISTORY`` before it (a first-order
+        hold's slope), and the input from the segment that holds at the anchor on. Everything
+        a rebuild or a late command can still need starts at the anchor, so memory and the
+        cost per command stay flat however long the node runs.
+        """
+        anchor = self._anchor_ns
+        for stream in self._commands.values():
+            first = bisect.bisect_right(stream, anchor, key=lambda item: item[0])
+            if first > _HISTORY:
+                del stream[: first - _HISTORY]
+        for axis, segments in self._segments.items():
+            first = int(np.searchsorted(segments.start_ns, anchor, side='right')) - 1
+            if first > 0:
+                self._segments[axis] = InputSegments(
+                    segments.start_ns[first:].copy(),
+                    segments.force_n[first:].copy(),
+                    segments.slope_n_per_s[first:].copy(),
+                )
 
     def _rebuild(self) -> None:
         segments = {axis: InputSegments.empty() for axis in AXES}
@@ -378,6 +435,30 @@ class LiveSensor:
             axis: () if walker.observer is None else walker.observer.state
             for axis, walker in walkers.items()
         }
+
+
+def _all_finite(*groups: Iterable[object]) -> bool:
+    """Whether every number in the groups (states, tuples of floats) is finite."""
+    for group in groups:
+        for item in group:
+            if isinstance(item, AxisState):
+                values: Iterable[float] = (item.x_m, item.v_m_per_s)
+            else:
+                values = item  # type: ignore[assignment]
+            if not all(math.isfinite(value) for value in values):
+                return False
+    return True
+
+
+def _finite_sample(sample: Sample) -> bool:
+    return _all_finite(
+        [
+            sample.displacement_m,
+            sample.velocity_m_per_s,
+            sample.capacitance_f,
+            sample.acceleration_mps2,
+        ]
+    )
 
 
 def seconds_to_ns(seconds: float) -> int:

@@ -10,7 +10,11 @@ evaluated from the start of its piece, so the stops add no drift.
 Contacts are found without stepping the dynamics: a cheap bound on ``|x|`` over the interval
 rules most intervals out; otherwise the interval is scanned at a fraction of the oscillation
 period, extrema are located where the velocity changes sign, and the crossing time is refined
-with Brent's method.
+with Brent's method. An overdamped axis (fast pole at least ``_BRACKET_RATIO`` times the slow
+one) is not scanned: its closed form is two exponentials plus a line, with at most one
+inflection and one extremum on each side of it, so the crossing is bracketed exactly from a
+handful of evaluations, whatever the damping (a scan at the fast time constant took
+terabytes at b = 1 N s/m).
 """
 
 from __future__ import annotations
@@ -30,6 +34,12 @@ Real = float | FloatArray
 #: A displacement beyond ``gap * (1 + CONTACT_TOLERANCE)`` counts as reaching the stop.
 CONTACT_TOLERANCE = 1e-12
 _SCAN_CHUNK = 65_536
+_SPLIT = 16
+#: A walker drops the breakpoints it has passed once there are more than this many.
+_COMPACT = 64
+#: Overdamped with the fast pole at least this many times the slow one: contacts are bracketed
+#: from the closed form (:meth:`AxisTrajectory._first_contact_overdamped`), not scanned.
+_BRACKET_RATIO = 3.0
 
 
 @dataclass(frozen=True)
@@ -90,7 +100,7 @@ def _scan_step_s(osc: Oscillator) -> float:
 
 
 def _homogeneous_bound(osc: Oscillator) -> tuple[float, float]:
-    """Upper bounds of ``|hc|`` and ``|hs|`` over tau >= 0."""
+    """Upper bounds of ``|hc|`` and ``|hs|`` over tau >= 0 (undamped or critical)."""
     sigma = osc.decay_rate_per_s
     wd = osc.damped_frequency_rad_per_s
     if sigma == 0.0:
@@ -128,9 +138,47 @@ def contact_bound(
     if wd is not None:  # e0 hc + c1 hs = A e^(-sigma tau) cos(w_d tau - phi)
         amplitude = np.hypot(e0, (de0 + sigma * e0) / wd) * np.exp(-sigma * tau_a_s)
         return np.asarray(ends + amplitude, dtype=np.float64)
-    bound_c, bound_s = _homogeneous_bound(osc)
-    homogeneous = np.abs(e0) * bound_c + np.abs(de0 + sigma * e0) * bound_s
+    if osc.damped_frequency_squared < 0.0:
+        # hc = (e^(-s tau) + e^(-f tau)) / 2 <= e^(-s tau_a), and
+        # hs = (e^(-s tau) - e^(-f tau)) / (f - s) <= min(e^(-s tau_a) / (f - s), 1 / (e s))
+        # (the second from hs <= tau e^(-s tau)); the first is the tight one when f >> s.
+        slow, fast = osc.overdamped_rates_per_s
+        decay = np.exp(-slow * np.asarray(tau_a_s, dtype=np.float64))
+        bound_s = np.minimum(decay / (fast - slow), 1.0 / (math.e * slow))
+        homogeneous = np.abs(e0) * decay + np.abs(de0 + sigma * e0) * bound_s
+        return np.asarray(ends + homogeneous, dtype=np.float64)
+    bound_c, bound_s_critical = _homogeneous_bound(osc)
+    homogeneous = np.abs(e0) * bound_c + np.abs(de0 + sigma * e0) * bound_s_critical
     return np.asarray(ends + homogeneous, dtype=np.float64)
+
+
+def contact_bound_scalar(
+    osc: Oscillator,
+    x0_m: float,
+    v0_m_per_s: float,
+    force_n: float,
+    slope_n_per_s: float,
+    tau_a_s: float,
+    tau_b_s: float,
+) -> float:
+    """:func:`contact_bound` of one interval in plain floats (every walker step asks it)."""
+    k = osc.stiffness_n_per_m
+    x_start = (force_n - osc.damping_n_s_per_m * slope_n_per_s / k) / k
+    v_part = slope_n_per_s / k
+    e0 = x0_m - x_start
+    de0 = v0_m_per_s - v_part
+    ends = max(abs(x_start + v_part * tau_a_s), abs(x_start + v_part * tau_b_s))
+    sigma = osc.decay_rate_per_s
+    wd = osc.damped_frequency_rad_per_s
+    if wd is not None:
+        return ends + math.hypot(e0, (de0 + sigma * e0) / wd) * math.exp(-sigma * tau_a_s)
+    if osc.damped_frequency_squared < 0.0:
+        slow, fast = osc.overdamped_rates_per_s
+        decay = math.exp(-slow * tau_a_s)
+        bound_s = min(decay / (fast - slow), 1.0 / (math.e * slow))
+        return ends + abs(e0) * decay + abs(de0 + sigma * e0) * bound_s
+    bound_c, bound_s_critical = _homogeneous_bound(osc)
+    return ends + abs(e0) * bound_c + abs(de0 + sigma * e0) * bound_s_critical
 
 
 class AxisTrajectory:
@@ -320,17 +368,51 @@ class AxisTrajectory:
             return None
         osc = self.osc
         state = piece.state
-        bound = float(
-            contact_bound(
-                osc, state.x_m, state.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau_a, tau_b
-            )
+        bound = contact_bound_scalar(
+            osc, state.x_m, state.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau_a, tau_b
         )
         limit = self.gap_m * (1.0 + CONTACT_TOLERANCE)
         if bound <= limit:
             return None
+        if osc.damped_frequency_squared < 0.0:
+            slow, fast = osc.overdamped_rates_per_s
+            if fast >= _BRACKET_RATIO * slow:
+                return self._first_contact_overdamped(piece, tau_a, tau_b, limit)
+        return self._scan_range(piece, tau_a, tau_b, limit, bound)
+
+    def _scan_range(
+        self, piece: Piece, tau_a: float, tau_b: float, limit: float, bound: float
+    ) -> tuple[float, int] | None:
+        """:meth:`_first_contact` by a scan at a fraction of the period, ``|x| <= bound``.
+
+        An interval longer than ``_SCAN_CHUNK`` scan steps is cut into ``_SPLIT`` parts, and
+        only the parts whose own :func:`contact_bound` reaches the stop are searched, in time
+        order: the cost grows with the log of the interval over the period, not with the
+        interval (a 1 ms sample at w_n = 1e12 rad/s, the stiffest and lightest axis the
+        ranges allow, would be 1e9 scan points).
+        """
+        osc = self.osc
         step = _scan_step_s(osc)
         count = max(2, math.ceil((tau_b - tau_a) / step) + 1)
-        grid_all = np.linspace(tau_a, tau_b, count)
+        if count > _SCAN_CHUNK + 1:
+            state = piece.state
+            edges = np.linspace(tau_a, tau_b, _SPLIT + 1)
+            bounds = contact_bound(
+                osc,
+                state.x_m,
+                state.v_m_per_s,
+                piece.force_n,
+                piece.slope_n_per_s,
+                edges[:-1],
+                edges[1:],
+            )
+            for i in np.flatnonzero(bounds > limit).tolist():
+                lo, hi = float(edges[i]), float(edges[i + 1])
+                hit = self._scan_range(piece, lo, hi, limit, float(bounds[i]))
+                if hit is not None:
+                    return hit
+            return None
+        grid = np.linspace(tau_a, tau_b, count)
         # Between two scan points an extremum rises above the sampled values by at most
         # A (1 - cos(w_d h)) (oscillation) plus |x_p'| h (ramp); only intervals whose samples
         # come that close to the stop are refined.
@@ -343,12 +425,81 @@ class AxisTrajectory:
                 bound * (1.0 - math.cos(min(wd * h, math.pi)))
                 + abs(piece.slope_n_per_s / osc.stiffness_n_per_m) * h
             )
-        for first in range(0, count - 1, _SCAN_CHUNK):
-            grid = grid_all[first : first + _SCAN_CHUNK + 1]
-            hit = self._scan(piece, grid, limit, margin)
+        return self._scan(piece, grid, limit, margin)
+
+    def _first_contact_overdamped(
+        self, piece: Piece, tau_a: float, tau_b: float, limit: float
+    ) -> tuple[float, int] | None:
+        """:meth:`_first_contact` of an overdamped axis, from the shape of its closed form.
+
+        Over a piece ``x = c0 + c1 tau + A e^(-s tau) + B e^(-f tau)``, so
+        ``x'' = P e^(-s tau) + Q e^(-f tau)`` changes sign at most once, at
+        ``tau* = ln(-Q / P) / (f - s)``. On each side of it x is convex or concave and
+        ``x'`` monotone: x has at most one extremum there, which the tangents at the two
+        ends bound (a concave x lies below both). Only a stretch whose ends or tangent bound
+        pass the stop needs a root: Brent's method on a bracket where x is monotone, so the
+        cost is a few dozen evaluations whatever the damping (no grid at the fast time
+        constant ``1 / f``, which is below 1e-13 s at b = 1 N s/m for the paper's device).
+        """
+        osc = self.osc
+        slow, fast = osc.overdamped_rates_per_s
+        state = piece.state
+        x0, v0 = state.x_m, state.v_m_per_s
+        u0 = piece.force_n / osc.mass_kg
+        u1 = piece.slope_n_per_s / osc.mass_kg
+        # x''(0) = P + Q and x'''(0) = -s P - f Q, written without the large b / m terms.
+        p_slow = (u1 - slow * u0 + slow * slow * (v0 + fast * x0)) / (fast - slow)
+        q_fast = (fast * u0 - fast * fast * (v0 + slow * x0) - u1) / (fast - slow)
+        breaks = [tau_a]
+        if p_slow * q_fast < 0.0 and abs(q_fast) > abs(p_slow):
+            inflection = math.log(-q_fast / p_slow) / (fast - slow)
+            if tau_a < inflection < tau_b:
+                breaks.append(inflection)
+        breaks.append(tau_b)
+        lo = tau_a
+        x_lo, v_lo = self._x(piece, lo)
+        for hi in breaks[1:]:
+            x_hi, v_hi = self._x(piece, hi)
+            hit = self._contact_on_stretch(piece, (lo, x_lo, v_lo), (hi, x_hi, v_hi), limit)
             if hit is not None:
                 return hit
+            lo, x_lo, v_lo = hi, x_hi, v_hi
         return None
+
+    def _contact_on_stretch(
+        self,
+        piece: Piece,
+        start: tuple[float, float, float],
+        end: tuple[float, float, float],
+        limit: float,
+    ) -> tuple[float, int] | None:
+        """The first contact on a stretch where x is convex or concave (``(tau, x, v)`` ends)."""
+        lo, x_lo, v_lo = start
+        hi, x_hi, v_hi = end
+        turn = None
+        if v_lo * v_hi < 0.0:  # one extremum inside; the tangents at the two ends bound it
+            cross = (x_hi - x_lo + v_lo * lo - v_hi * hi) / (v_lo - v_hi)
+            tangent = x_lo + v_lo * (cross - lo)
+            side = 1 if v_lo > 0.0 else -1  # rising to a maximum, or falling to a minimum
+            if side * tangent > limit or abs(x_hi) > limit:
+                turn = float(brentq(lambda t: self._x(piece, t)[1], lo, hi, xtol=1e-18))
+                if side * self._x(piece, turn)[0] > limit:
+                    return self._crossing(piece, lo, turn, side)
+        if abs(x_hi) <= limit:
+            return None
+        side = 1 if x_hi > 0.0 else -1
+        return self._crossing(piece, lo if turn is None else turn, hi, side)
+
+    def _crossing(self, piece: Piece, lo: float, hi: float, side: int) -> tuple[float, int]:
+        """Where x, monotone on ``[lo, hi]``, reaches the stop on ``side`` (past it at hi)."""
+        target = self.gap_m
+        start = side * self._x(piece, lo)[0]
+        if start >= target:  # at the stop already (just released): the limit decides
+            target = self.gap_m * (1.0 + CONTACT_TOLERANCE)
+            if start >= target:
+                return hi, side
+        tau = brentq(lambda t: side * self._x(piece, t)[0] - target, lo, hi, xtol=1e-18)
+        return float(tau), side
 
     def _x(self, piece: Piece, tau: float) -> tuple[float, float]:
         return propagate_scalar(
@@ -413,6 +564,17 @@ class AxisTrajectory:
         """Add a segment from ``start_ns``: after every breakpoint and every state asked."""
         self._segments = self._segments.appended(start_ns, force_n, slope_n_per_s)
 
+    def _compact(self) -> None:
+        """Forget the breakpoints already passed (a live walker takes commands forever)."""
+        keep = self._next - 1  # the current segment stays first
+        segments = self._segments
+        self._segments = InputSegments(
+            segments.start_ns[keep:].copy(),
+            segments.force_n[keep:].copy(),
+            segments.slope_n_per_s[keep:].copy(),
+        )
+        self._next = 1
+
     def state_at(self, t_ns: int) -> AxisState:
         """The state at ``t_ns``; calls must not go back in time."""
         starts = self._segments.start_ns
@@ -424,6 +586,8 @@ class AxisTrajectory:
             slope = float(self._segments.slope_n_per_s[self._next])
             self._next += 1
             self._start(Piece(boundary, 0.0, state, force, slope))
+        if self._next > _COMPACT:
+            self._compact()
         self._run_until(t_ns)
         self.last_ns = max(self.last_ns, t_ns)
         tau = self._tau(t_ns)
