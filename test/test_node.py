@@ -386,15 +386,20 @@ def test_use_sim_time_switches_at_runtime(domain: int) -> None:
                 stamps = (_ns(m.header.stamp) for m in recorder.messages['displacement'])  # type: ignore[attr-defined]
                 return [stamp for stamp in stamps if stamp < 10 * t0]
 
-            # /clock runs on in 0.1 ms steps (the node's timer fires on sim time) until a
-            # sample stamped 30 ms of sim time on has come; /clock is best effort for the node.
+            # /clock steps 1 ms at the node's pace: a step waits (republishing, /clock is best
+            # effort for the node) until the node has published the grid instant 2 ms back,
+            # which the timer (1 ms on sim time) has surely fired for.
             t_sim = t0
-            deadline = time.monotonic() + 60.0
+            deadline = time.monotonic() + 120.0
             while not (sim_stamps() and sim_stamps()[-1] >= t0 + 30 * MS):
                 assert time.monotonic() < deadline, 'the node never followed /clock'
                 clock.publish(Clock(clock=Time(nanoseconds=t_sim).to_msg()))
-                probe.executor.spin_once(timeout_sec=0.01)
-                t_sim += 100_000
+                probe.spin_until(
+                    lambda t=t_sim: bool(sim_stamps()) and sim_stamps()[-1] >= t - 2 * MS,
+                    timeout=0.05,
+                )
+                if not sim_stamps() or sim_stamps()[-1] >= t_sim - 2 * MS:
+                    t_sim += MS  # the first steps before the node's first sample go on
             stamps = sim_stamps()
             # The model restarted on the /clock grid: every 1 ms instant from its first on,
             # none beyond the clock.

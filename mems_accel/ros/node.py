@@ -478,6 +478,7 @@ def main(args: Sequence[str] | None = None) -> int:
     }
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    executor = None
     try:
         node = SensorNode()
         executor = EventsExecutor() if executor_name == 'events' else SingleThreadedExecutor()
@@ -493,6 +494,8 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f'sensor_node: error: {reason}', file=sys.stderr)
         return 2
     finally:
+        if executor is not None:
+            executor.shutdown()  # let go of the node's entities before they are destroyed
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
