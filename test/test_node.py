@@ -392,7 +392,10 @@ def test_use_sim_time_switches_at_runtime(domain: int) -> None:
             t_sim = t0
             deadline = time.monotonic() + 120.0
             while not (sim_stamps() and sim_stamps()[-1] >= t0 + 30 * MS):
-                assert time.monotonic() < deadline, 'the node never followed /clock'
+                assert time.monotonic() < deadline, (
+                    f'the node never followed /clock: {len(sim_stamps())} samples on sim time, '
+                    f'/clock at t0 + {(t_sim - t0) / MS:g} ms, {recorder.count()} samples in all'
+                )
                 clock.publish(Clock(clock=Time(nanoseconds=t_sim).to_msg()))
                 probe.spin_until(
                     lambda t=t_sim: bool(sim_stamps()) and sim_stamps()[-1] >= t - 2 * MS,
