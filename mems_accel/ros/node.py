@@ -180,6 +180,13 @@ class SensorNode(Node):
 
     def _apply_parameters(self, changes: list[Parameter]) -> None:
         """Apply an accepted set atomically, with no jump in the state."""
+        if any(change.name == 'use_sim_time' for change in changes):
+            # The clock changed source: timers made on the old one are made again, so that
+            # the EventsExecutor schedules them on the new one.
+            self.destroy_timer(self._tick_timer)
+            self.destroy_timer(self._report_timer)
+            self._tick_timer = self.create_timer(self._period_s(), self._on_tick)
+            self._report_timer = self.create_timer(1.0, self._report)
         changes = _owned(changes)
         if not changes:
             return
