@@ -80,7 +80,7 @@ def measure(
 
     def on_diagnostics(message: DiagnosticArray) -> None:
         for status in message.status:
-            if status.name == 'mems_accel: timing':
+            if status.name.endswith('mems_accel: timing'):
                 diagnostics.append({kv.key: kv.value for kv in status.values})
 
     node.create_subscription(Vector3Stamped, 'displacement', on_sample, 1000)

@@ -10,7 +10,7 @@ CPU from /proc, every report period.
 - ``flood``: ``--flood-hz`` commands per second (as fast as this process can, batched) for
   ``--seconds``, then a burst of late and future stamps; output rate during and after, RSS.
 - ``peer``: a second subscriber process with reliable QoS on all three outputs is frozen
-  (SIGSTOP) for ``--seconds``; what the healthy subscriber receives meanwhile.
+  (SIGSTOP) for ``--seconds``, then killed (SIGKILL); what the healthy subscriber receives.
 
 Run: ``.venv/bin/python bench/bench_reliability.py soak --seconds 600`` (also ``flood``,
 ``peer``); prints one Markdown table per mode. Results are written down in docs/, not asserted.
@@ -209,8 +209,12 @@ def peer(probe: Probe, pid: int, seconds: float, domain: int) -> None:
         probe.spin_for(seconds)
         print(row(probe, pid, f'peer frozen {seconds:g} s', window))
         gaps = np.diff(probe.stamps[first:])
-        print(f'\nlargest stamp gap seen by the healthy subscriber: {max(gaps) / 1e6:.1f} ms')
-        os.kill(frozen.pid, signal.SIGCONT)
+        largest = max(gaps) / 1e6
+        os.kill(frozen.pid, signal.SIGKILL)  # dead without a goodbye: its lease runs out
+        window = (time.monotonic(), cpu_seconds(pid), probe.samples)
+        probe.spin_for(seconds)
+        print(row(probe, pid, f'peer killed, next {seconds:g} s', window))
+        print(f'\nlargest stamp gap seen by the healthy subscriber while frozen: {largest:.1f} ms')
     finally:
         frozen.kill()
         frozen.wait()

@@ -15,7 +15,6 @@ jumps far ahead starts the grid again at now (counted as skipped).
 from __future__ import annotations
 
 import math
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -53,6 +52,7 @@ from .messages import (
     diagnostic_array,
     read_command,
 )
+from .shutdown import StopSignals
 
 NODE_NAME = 'mems_accel'
 #: At most this long a stretch of samples is published late in one wake; beyond it the grid
@@ -482,12 +482,13 @@ def main(args: Sequence[str] | None = None) -> int:
     # KeyboardInterrupt in whatever callback runs (SIGINT): the EventsExecutor then logs
     # FATAL for the timer it was in. Instead a signal only asks the loop to stop; the node is
     # destroyed and the context shut down here, between callbacks.
-    stop: list[int] = []
-    previous = {
-        number: signal.signal(number, lambda received, _frame: stop.append(received))
-        for number in (signal.SIGINT, signal.SIGTERM)
-    }
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    with StopSignals() as signals:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        return _spin(executor_name, signals)
+
+
+def _spin(executor_name: str, signals: StopSignals) -> int:
+    """Build the node and spin it until a signal; the exit code."""
     node = None
     executor = None
     try:
@@ -496,7 +497,7 @@ def main(args: Sequence[str] | None = None) -> int:
         executor.add_node(node)
         # EventsExecutor.spin() of this rclpy release never returns to fire timers; a loop of
         # spin_once serves both executors the same way (and sees the stop flag within 0.1 s).
-        while not stop and rclpy.ok():
+        while not signals.stopped and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -510,9 +511,6 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-        for number, handler in previous.items():
-            if handler is not None:
-                signal.signal(number, handler)
     return 0
 
 

@@ -16,14 +16,10 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
 import sys
 import tempfile
-import threading
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
-from types import FrameType
+from collections.abc import Sequence
 
 import rclpy
 import rclpy.utilities
@@ -37,13 +33,13 @@ from ..cli.common import ArgumentParser, add_namespace_option, run
 from ..errors import MemsAccelError
 from ..replay import commands_of
 from ..ros.messages import COMMAND_TYPES, MAX_STAMP_NS, MessageFactory
+from .shutdown import StopSignals
 
 PROG = 'play'
 #: Exit code of a playback that nobody received.
 EXIT_UNHEARD = 1
 _QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: Set by SIGINT or SIGTERM during the playback: every wait ends at once.
-_STOP = threading.Event()
 
 
 def _parser() -> ArgumentParser:
@@ -102,28 +98,10 @@ def _parser() -> ArgumentParser:
     return parser
 
 
-@contextmanager
-def _stop_on_signals() -> Iterator[None]:
-    """Inside the block SIGINT and SIGTERM only set :data:`_STOP` (checked between waits)."""
-
-    def request(number: int, frame: FrameType | None) -> None:
-        _STOP.set()
-
-    _STOP.clear()
-    previous = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
-    for number in previous:
-        signal.signal(number, request)
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, signal.SIG_DFL if handler is None else handler)
-
-
-def _sleep_until(deadline: float) -> None:
+def _sleep_until(deadline: float, signals: StopSignals) -> None:
     """Sleep until ``deadline`` (monotonic); a stop request or a shutdown ends it at once."""
     while True:
-        if _STOP.is_set() or not rclpy.ok():
+        if signals.stopped or not rclpy.ok():
             raise ExternalShutdownException
         left = deadline - time.monotonic()
         if left <= 0:
@@ -138,6 +116,7 @@ def _play(
     items: list[tuple[str, int, bytes]],
     start_ns: int,
     end_ns: int,
+    signals: StopSignals,
 ) -> bool:
     """Play ``items``; False when no command topic had a subscriber (nothing was played).
 
@@ -160,7 +139,7 @@ def _play(
         return commands and all(p.get_subscription_count() for p in waited_for)
 
     while time.monotonic() < deadline and not ready():
-        _sleep_until(time.monotonic() + 0.02)
+        _sleep_until(time.monotonic() + 0.02, signals)
     short = [
         f'{p.topic_name} has {p.get_subscription_count()} of {args.subscribers} subscribers'
         for p in publishers.values()
@@ -179,7 +158,7 @@ def _play(
     while time.monotonic() < settle:
         if clock is not None:
             clock.publish(clock_type(clock=factory.time(start_ns)))
-        _sleep_until(time.monotonic() + 0.05)
+        _sleep_until(time.monotonic() + 0.05, signals)
     rate = args.rate
     step_ns = max(1, round(args.clock_period * 1e9))
 
@@ -194,9 +173,9 @@ def _play(
         for topic, stamp, data in items:
             while clock is not None and last_clock + step_ns < stamp:
                 last_clock += step_ns
-                _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate)
+                _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate, signals)
                 tick(last_clock)
-            _sleep_until(wall0 + (stamp - start_ns) / 1e9 / rate)
+            _sleep_until(wall0 + (stamp - start_ns) / 1e9 / rate, signals)
             tick(stamp)
             last_clock = stamp
             publishers[topic].publish(data)
@@ -204,7 +183,7 @@ def _play(
         tail_end = end_ns + round(args.tail * 1e9)
         while clock is not None and last_clock + step_ns <= tail_end:
             last_clock += step_ns
-            _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate)
+            _sleep_until(wall0 + (last_clock - start_ns) / 1e9 / rate, signals)
             tick(last_clock)
         if not args.loop:
             return True
@@ -272,11 +251,12 @@ def _main(full: list[str]) -> int:
     _init_rclpy(full)
     node = None
     heard = True
-    with _stop_on_signals():
+    with StopSignals() as signals:
         try:
             node = Node('mems_accel_play', namespace=args.namespace)
-            heard = _play(node, args, topics, log.raw, start_ns, end_ns)
-            _sleep_until(time.monotonic() + 0.2)  # the last messages leave before the publishers
+            heard = _play(node, args, topics, log.raw, start_ns, end_ns, signals)
+            # the last messages leave before the publishers go
+            _sleep_until(time.monotonic() + 0.2, signals)
         except ExternalShutdownException:
             pass  # SIGINT or SIGTERM: the playback stops here, which is all they ask
         finally:

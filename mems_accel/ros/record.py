@@ -248,8 +248,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.checkpoint > 0.0:
         print(f'{PROG}: error: --checkpoint must be positive', file=sys.stderr)
         return EXIT_USAGE
-    rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
-    signals = StopSignals()
+    with StopSignals() as signals:
+        rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+        return _record(args, signals)
+
+
+def _record(args: Any, signals: StopSignals) -> int:
+    """The recording itself, once rclpy is up (see :func:`main`)."""
     node: Node | None = None
     bag: BagWriter | None = None
     recorder: _Recorder | None = None
