@@ -139,13 +139,15 @@ def row(probe: Probe, pid: int, label: str, window: tuple[float, float, int]) ->
         f'{100 * (cpu_seconds(pid) - cpu0) / elapsed:.0f} % | {rss_mb(pid):.1f} | '
         f'{v.get("published", "-")} | {v.get("late_samples", "-")} | '
         f'{v.get("skipped_samples", "-")} | {v.get("applied", "-")} | '
-        f'{v.get("rejected", "-")} | {v.get("nonfinite_resets", "-")} |'
+        f'{v.get("rejected", "-")} | {v.get("dropped", "-")} | '
+        f'{v.get("nonfinite_resets", "-")} |'
     )
 
 
 HEADER = (
     '| when | received Hz | CPU | RSS MB | published | late | skipped | applied | rejected '
-    '| non-finite resets |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |'
+    '| dropped | non-finite resets |\n'
+    '| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |'
 )
 
 

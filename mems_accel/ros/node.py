@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 import sys
+import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -61,6 +63,11 @@ MAX_CATCH_UP_S = 0.25
 #: Above this linearization error of the electrostatic force (relative to the spring) the
 #: model diagnostics warn.
 LINEARIZATION_LIMIT = 0.05
+#: Commands held between ticks; a flood beyond what the ticks apply drops the oldest.
+INBOX_COMMANDS = 1000
+#: Share of a sample period a tick may spend applying commands (at least MIN_COMMANDS_PER_TICK).
+COMMAND_BUDGET = 0.5
+MIN_COMMANDS_PER_TICK = 4
 _OK, _WARN, _ERROR = 0, 1, 2
 _QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -132,6 +139,11 @@ class SensorNode(Node):
         self._diagnostics = self.create_publisher(
             self._factory.type('diagnostic_msgs/msg/DiagnosticArray'), DIAGNOSTICS_TOPIC, 10
         )
+        #: Commands received and not yet applied: (topic, arrival [int ns], message).
+        self._inbox: deque[tuple[str, int, Any]] = deque(maxlen=INBOX_COMMANDS)
+        self._dropped_commands = 0
+        #: Time spent applying commands since the last tick [s].
+        self._command_time_s = 0.0
         self._command_subscriptions = [
             self.create_subscription(
                 self._factory.type(kind), topic, self._command_callback(topic), _QOS
@@ -275,6 +287,7 @@ class SensorNode(Node):
     def _on_tick(self) -> None:
         clock = self._now_ns()
         live = self._ensure_started(clock)
+        self._drain_commands(live)
         now = clock - seconds_to_ns(self._settings.output_delay_s)  # publishable up to here
         if live is None or now < self._next_ns:
             return
@@ -299,27 +312,63 @@ class SensorNode(Node):
     # -- commands ---------------------------------------------------------------------------
 
     def _command_callback(self, topic: str) -> Callable[[Any], None]:
+        """The subscription's callback: apply the command now, or hold it for the next tick.
+
+        The physics of a command costs far more than its arrival. Commands are applied on
+        arrival while the time spent on them since the last tick is within COMMAND_BUDGET of a
+        period; beyond it (a flood) they wait in the inbox, the tick applies them in arrival
+        order within the same budget, and a full inbox drops its oldest (counted). So no flood
+        starves the sample grid.
+        """
+        inbox = self._inbox
+
         def callback(message: Any) -> None:
-            self._on_command(topic, message)
+            now = self._now_ns()
+            if not inbox and self._command_time_s < self._command_budget_s():
+                started = time.perf_counter()
+                self._on_command(topic, message, now, self._ensure_started(now))
+                self._command_time_s += time.perf_counter() - started
+                return
+            if len(inbox) == inbox.maxlen:
+                self._dropped_commands += 1
+            inbox.append((topic, now, message))
 
         return callback
 
-    def _on_command(self, topic: str, message: Any) -> None:
+    def _command_budget_s(self) -> float:
+        return COMMAND_BUDGET * self._period_s()
+
+    def _drain_commands(self, live: LiveSensor | None) -> None:
+        """A new period: apply held commands within the budget (at least a few)."""
+        self._command_time_s = 0.0
+        inbox = self._inbox
+        started = time.perf_counter()
+        deadline = started + self._command_budget_s()
+        applied = 0
+        while inbox and (applied < MIN_COMMANDS_PER_TICK or time.perf_counter() < deadline):
+            topic, arrival_ns, message = inbox.popleft()
+            self._on_command(topic, message, arrival_ns, live)
+            applied += 1
+        self._command_time_s = time.perf_counter() - started
+
+    def _on_command(
+        self, topic: str, message: Any, arrival_ns: int, live: LiveSensor | None
+    ) -> None:
         try:
-            now = self._now_ns()
-            live = self._ensure_started(now)
             command = read_command(topic, message)
             if command.frame_id not in ('', self._settings.frame_id):
                 self._wrong_frame += 1
                 self._warn(
-                    f'{topic}: frame_id {command.frame_id!r} is not '
+                    f'{topic}: frame_id {command.frame_id[:80]!r} is not '
                     f'{self._settings.frame_id!r}: command ignored'
                 )
                 return
             if live is None:
                 self._warn(f'{topic}: no clock yet (use_sim_time without /clock): ignored')
                 return
-            outcome = live.command(command.kind, command.stamp_ns, command.values, now_ns=now)
+            outcome = live.command(
+                command.kind, command.stamp_ns, command.values, now_ns=arrival_ns
+            )
             if outcome == 'rejected':
                 self._warn(f'{topic}: {live.counters.last_rejection}')
             elif outcome != 'applied':
@@ -419,10 +468,12 @@ class SensorNode(Node):
             'rejected': str(rejected),
             'late_or_future': str(late),
             'wrong_frame': str(self._wrong_frame),
+            'dropped': str(self._dropped_commands),
             'last_rejection': counters.last_rejection if counters else '',
         }
-        fresh = rejected + self._wrong_frame - self._reported_rejections
-        self._reported_rejections = rejected + self._wrong_frame
+        refused = rejected + self._wrong_frame + self._dropped_commands
+        fresh = refused - self._reported_rejections
+        self._reported_rejections = refused
         input_level = _WARN if fresh else _OK
         timing_values = {
             'output_rate_hz': f'{self._settings.output_rate_hz:g}',
