@@ -314,11 +314,11 @@ class SensorNode(Node):
     def _command_callback(self, topic: str) -> Callable[[Any], None]:
         """The subscription's callback: apply the command now, or hold it for the next tick.
 
-        The physics of a command costs far more than its arrival. Commands are applied on
-        arrival while the time spent on them since the last tick is within COMMAND_BUDGET of a
-        period; beyond it (a flood) they wait in the inbox, the tick applies them in arrival
-        order within the same budget, and a full inbox drops its oldest (counted). So no flood
-        starves the sample grid.
+        The physics of a command costs far more than its arrival (a late one re-propagates the
+        state from its stamp). Commands are applied on arrival while the time spent on them
+        since the last tick is within COMMAND_BUDGET of a period; beyond it (a flood) they wait
+        in the inbox, the tick applies them in arrival order within the same budget, and a full
+        inbox drops its oldest (counted). So no flood starves the sample grid.
         """
         inbox = self._inbox
 
