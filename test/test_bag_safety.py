@@ -50,6 +50,17 @@ os.kill(os.getpid(), signal.SIGKILL)
 """
 
 
+def step_bag(path: Path) -> Path:
+    """A 0.05 s step command bag, made by ``scenario``."""
+    subprocess.run(
+        [str(BIN / 'scenario'), 'step', '--out', str(path), '--duration', '0.05'],
+        check=True,
+        capture_output=True,
+        timeout=60,
+    )
+    return path
+
+
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_sigkill_loses_only_what_came_after_the_last_checkpoint(
     tmp_path: Path, storage: str
@@ -99,13 +110,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(
 ) -> None:
     """A storage fault injected where the data meets the file (the same OSError a full disk
     raises), through the replay tool in-process."""
-    source = tmp_path / 'step'
-    subprocess.run(
-        [str(BIN / 'scenario'), 'step', '--out', str(source), '--duration', '0.05'],
-        check=True,
-        capture_output=True,
-        timeout=60,
-    )
+    source = step_bag(tmp_path / 'step')
     before = sorted(p.name for p in tmp_path.iterdir())
 
     def full(self: _McapStorage) -> None:
@@ -136,13 +141,7 @@ def tiny_disk(tmp_path: Path) -> object:
 
 
 def test_a_really_full_disk(tmp_path: Path, tiny_disk: Path) -> None:
-    source = tmp_path / 'step'
-    subprocess.run(
-        [str(BIN / 'scenario'), 'step', '--out', str(source), '--duration', '0.05'],
-        check=True,
-        capture_output=True,
-        timeout=60,
-    )
+    source = step_bag(tmp_path / 'step')
     done = subprocess.run(
         [str(BIN / 'replay'), str(source), '--out', str(tiny_disk / 'out'), '--rate', '1e6'],
         capture_output=True,
