@@ -80,11 +80,12 @@ class BagError(MemsAccelError):
 
 
 class _McapStorage(McapWriter):
-    """rosbags' MCAP storage, with the channel metadata and distro rosbag2 Jazzy writes.
+    """rosbags' MCAP storage, with rosbag2 Jazzy's channel metadata, and checkpoints.
 
     rosbag2 Jazzy's channels carry ``topic_type_hash`` (the RIHS01 hash) beside
     ``offered_qos_profiles``; the channel record is built here as rosbags builds it, plus that key
-    (rosbags 0.11's layout; requirements.txt pins the version).
+    (rosbags 0.11's layout; requirements.txt pins the version). :meth:`checkpoint` makes the
+    file a complete MCAP of what was written so far.
     """
 
     def add_connection(self, connection: Any, offered_qos_profiles: str) -> None:
@@ -111,6 +112,8 @@ class _McapStorage(McapWriter):
     _good: tuple[int, bytes] | None = None
     #: Whether the file ends with that tail now (the next chunk writes over it).
     _tail_in_file = False
+    #: Whether the file was put back to the last checkpoint after a failed write (and then
+    #: detached: nothing more reaches it).
     _restored = False
 
     def checkpoint(self, metadata: str) -> None:
@@ -413,14 +416,17 @@ class BagWriter:
         """Stop writing but keep what the last :meth:`checkpoint` made readable; its path."""
         if self._open:
             self._open = False
-            with suppress(*_STORAGE_ERRORS):
-                self._writer.abort()
+            self._abort()
         return self._partial / self.path.name
 
-    def _discard(self) -> None:
-        """Drop the unfinished bag (its storage may be failing: errors are moot now)."""
+    def _abort(self) -> None:
+        """Let go of the storage without finishing it (it may be failing: errors are moot)."""
         with suppress(*_STORAGE_ERRORS):
             self._writer.abort()
+
+    def _discard(self) -> None:
+        """Drop the unfinished bag."""
+        self._abort()
         shutil.rmtree(self._partial, ignore_errors=True)
 
     def _cannot_write(self, error: BaseException) -> BagError:
@@ -447,13 +453,12 @@ class BagWriter:
             self._writer.close()
         except _STORAGE_ERRORS as error:
             failure = self._cannot_write(error)
-            self._open = True
             if not self._keep_on_failure:
                 self._discard()
                 raise failure from None
-            raise BagError(
-                f'{failure}; kept up to the last checkpoint: {self.abandon()}'
-            ) from None
+            self._abort()
+            kept = self._partial / self.path.name
+            raise BagError(f'{failure}; kept up to the last checkpoint: {kept}') from None
         if self.path.exists():
             shutil.rmtree(self.path)
         (self._partial / self.path.name).rename(self.path)
