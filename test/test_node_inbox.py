@@ -14,6 +14,7 @@ import rclpy
 from geometry_msgs.msg import AccelStamped
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
 from ros_support import new_domain
 
 from mems_accel.ros.node import INBOX_COMMANDS, SensorNode
@@ -49,13 +50,14 @@ def test_a_flood_fills_the_inbox_drops_the_oldest_and_the_tick_goes_on(
     start = node._now_ns()
     flood = 5 * INBOX_COMMANDS
     for i in range(flood):  # what the executor hands over in a burst, before any tick
-        callback(command(start + i, float(i)))
+        callback(serialize_message(command(start + i, float(i))))
     assert node._live is not None
     at_once = node._live.counters.applied  # applied on arrival until the budget was spent
     assert 1 <= at_once < 100
     assert len(node._inbox) == INBOX_COMMANDS
     assert node._dropped_commands == flood - INBOX_COMMANDS - at_once
-    assert node._inbox[0][2].accel.linear.x == flood - INBOX_COMMANDS  # the oldest went
+    oldest = deserialize_message(node._inbox[0][2], AccelStamped)
+    assert oldest.accel.linear.x == flood - INBOX_COMMANDS  # the oldest went
     published = node._published
     ticks = 0
     while node._inbox:  # every tick applies a bounded share and still publishes

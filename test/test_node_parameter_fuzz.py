@@ -12,6 +12,7 @@ import rclpy
 from geometry_msgs.msg import AccelStamped
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from ros_support import new_domain
 
 from mems_accel.params import PARAMETERS
@@ -100,7 +101,7 @@ def test_no_accepted_sequence_publishes_a_non_finite_number(node: SensorNode) ->
         message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
         message.accel.linear.x = float(rng.normal(0.0, 1e3))
         message.accel.linear.z = float(rng.choice([0.0, 1e6, -1e6]))
-        callback(message)
+        callback(serialize_message(message))
         node._on_tick()
         live = node._live
         assert live is not None

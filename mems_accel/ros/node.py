@@ -37,6 +37,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from ..cli.common import ArgumentParser, single_threaded_blas
@@ -139,14 +140,16 @@ class SensorNode(Node):
         self._diagnostics = self.create_publisher(
             self._factory.type('diagnostic_msgs/msg/DiagnosticArray'), DIAGNOSTICS_TOPIC, 10
         )
-        #: Commands received and not yet applied: (topic, arrival [int ns], message).
-        self._inbox: deque[tuple[str, int, Any]] = deque(maxlen=INBOX_COMMANDS)
+        #: Commands received and not yet applied: (topic, arrival [int ns], CDR bytes). The
+        #: subscriptions take raw bytes: a flood costs no decoding of what is dropped.
+        self._inbox: deque[tuple[str, int, bytes]] = deque(maxlen=INBOX_COMMANDS)
         self._dropped_commands = 0
         #: Time spent applying commands since the last tick [s].
         self._command_time_s = 0.0
+        self._command_types = {t: self._factory.type(k) for t, k in COMMAND_TYPES.items()}
         self._command_subscriptions = [
             self.create_subscription(
-                self._factory.type(kind), topic, self._command_callback(topic), _QOS
+                self._factory.type(kind), topic, self._command_callback(topic), _QOS, raw=True
             )
             for topic, kind in COMMAND_TYPES.items()
         ]
@@ -322,16 +325,16 @@ class SensorNode(Node):
         """
         inbox = self._inbox
 
-        def callback(message: Any) -> None:
+        def callback(data: bytes) -> None:
             now = self._now_ns()
             if not inbox and self._command_time_s < self._command_budget_s():
                 started = time.perf_counter()
-                self._on_command(topic, message, now, self._ensure_started(now))
+                self._on_command(topic, data, now, self._ensure_started(now))
                 self._command_time_s += time.perf_counter() - started
                 return
             if len(inbox) == inbox.maxlen:
                 self._dropped_commands += 1
-            inbox.append((topic, now, message))
+            inbox.append((topic, now, data))
 
         return callback
 
@@ -346,15 +349,17 @@ class SensorNode(Node):
         deadline = started + self._command_budget_s()
         applied = 0
         while inbox and (applied < MIN_COMMANDS_PER_TICK or time.perf_counter() < deadline):
-            topic, arrival_ns, message = inbox.popleft()
-            self._on_command(topic, message, arrival_ns, live)
+            topic, arrival_ns, data = inbox.popleft()
+            self._on_command(topic, data, arrival_ns, live)
             applied += 1
         self._command_time_s = time.perf_counter() - started
 
     def _on_command(
-        self, topic: str, message: Any, arrival_ns: int, live: LiveSensor | None
+        self, topic: str, data: bytes, arrival_ns: int, live: LiveSensor | None
     ) -> None:
+        """Apply one command as received (CDR bytes) at ``arrival_ns``; refusals are counted."""
         try:
+            message = deserialize_message(data, self._command_types[topic])  # only now: used
             command = read_command(topic, message)
             if command.frame_id not in ('', self._settings.frame_id):
                 self._wrong_frame += 1
