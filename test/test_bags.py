@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from support import run_tool, tool_ok
 
 from mems_accel import Sensor
 from mems_accel.bags import (
@@ -24,21 +23,8 @@ from mems_accel.constants import STANDARD_GRAVITY_MPS2
 from mems_accel.replay import read_commands
 from mems_accel.scenarios import ScenarioOptions, generate
 
-BIN = Path(sys.executable).parent
 X = Sensor().axes['x']
 K, M = X.stiffness_n_per_m, X.proof_mass_kg
-
-
-def run(tool: str, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [str(BIN / tool), *map(str, args)], capture_output=True, text=True, timeout=300
-    )
-
-
-def ok(tool: str, *args: str) -> str:
-    done = run(tool, *args)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
 
 
 def outputs(path: Path, topic: str = '/displacement') -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +42,7 @@ def outputs(path: Path, topic: str = '/displacement') -> tuple[np.ndarray, np.nd
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_round_trip_and_metadata(tmp_path: Path, storage: str) -> None:
     bag = tmp_path / 'step'
-    ok(
+    tool_ok(
         'scenario',
         'step',
         '--out',
@@ -140,9 +126,9 @@ def test_launch_vibration_matches_its_psd_and_grms() -> None:
 
 def test_replay_matches_the_closed_forms(tmp_path: Path) -> None:
     step = tmp_path / 'step'
-    ok('scenario', 'step', '--out', step, '--duration', '0.02', '--amplitude', '500')
+    tool_ok('scenario', 'step', '--out', step, '--duration', '0.02', '--amplitude', '500')
     out = tmp_path / 'out'
-    ok('replay', step, '--out', out, '--rate', '1e6')
+    tool_ok('replay', step, '--out', out, '--rate', '1e6')
     stamps, x = outputs(out)
     o = ScenarioOptions()
     t_on = o.start_ns + round(o.onset_s * 1e9)
@@ -164,7 +150,7 @@ def test_replay_matches_the_closed_forms(tmp_path: Path) -> None:
     np.testing.assert_allclose(reading[:, 0], K / M * x[:, 0], rtol=1e-12)
 
     damped = tmp_path / 'damped'
-    ok('replay', step, '--out', damped, '--rate', '1e6', '--set', 'damping_n_s_per_m=1e-6')
+    tool_ok('replay', step, '--out', damped, '--rate', '1e6', '--set', 'damping_n_s_per_m=1e-6')
     stamps, x = outputs(damped)
     expected = step_response_m(
         np.maximum(stamps - t_on, 0) / 1e9,
@@ -176,9 +162,9 @@ def test_replay_matches_the_closed_forms(tmp_path: Path) -> None:
     assert np.max(np.abs(x[:, 0] - expected)) < 1e-9 * M * 500.0 / K
 
     ramp = tmp_path / 'ramp'
-    ok('scenario', 'ramp', '--out', ramp, '--duration', '0.02', '--slope', '2e4')
+    tool_ok('scenario', 'ramp', '--out', ramp, '--duration', '0.02', '--slope', '2e4')
     ramp_out = tmp_path / 'ramp_out'
-    ok('replay', ramp, '--out', ramp_out, '--rate', '200000', '--set', 'input_hold=foh')
+    tool_ok('replay', ramp, '--out', ramp_out, '--rate', '200000', '--set', 'input_hold=foh')
     stamps, x = outputs(ramp_out)
     expected = ramp_response_m(
         np.maximum(stamps - t_on, 0) / 1e9, slope_n_per_s=M * 2e4, stiffness_n_per_m=K, mass_kg=M
@@ -192,12 +178,12 @@ def sources(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Bags the bad-input cases read (made once): a step, a corrupt one, outputs only."""
     root = tmp_path_factory.mktemp('sources')
     step = root / 'step'
-    ok('scenario', 'step', '--out', step, '--duration', '0.02')
+    tool_ok('scenario', 'step', '--out', step, '--duration', '0.02')
     corrupt = root / 'corrupt'
-    ok('scenario', 'step', '--out', corrupt, '--duration', '0.02')
+    tool_ok('scenario', 'step', '--out', corrupt, '--duration', '0.02')
     (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: {version: [}')
     replayed = root / 'replayed'
-    ok('replay', step, '--out', replayed)
+    tool_ok('replay', step, '--out', replayed)
     with BagReader(replayed) as reader, BagWriter(root / 'only') as writer:
         writer.add_topic('/displacement', reader.topics['/displacement'])
         for topic, stamp, data in reader.raw(['/displacement']):
@@ -231,7 +217,7 @@ def test_bad_input_exits_2_with_one_line_and_no_output(
     names = {**sources, 'missing': tmp_path / 'missing', 'out': tmp_path / 'out'}
     shared = sources['step'].parent
     before = sorted(p.name for p in tmp_path.iterdir()), sorted(p.name for p in shared.iterdir())
-    done = run(tool, *[a.format(**names) for a in args])
+    done = run_tool(tool, *[a.format(**names) for a in args])
     assert done.returncode == 2, done.stderr
     assert done.stderr.count('\n') == 1 and reason in done.stderr, done.stderr
     after = sorted(p.name for p in tmp_path.iterdir()), sorted(p.name for p in shared.iterdir())
@@ -240,18 +226,18 @@ def test_bad_input_exits_2_with_one_line_and_no_output(
 
 def test_truncated_bag_is_refused(tmp_path: Path) -> None:
     bag = tmp_path / 'step'
-    ok('scenario', 'step', '--out', bag, '--duration', '0.05')
+    tool_ok('scenario', 'step', '--out', bag, '--duration', '0.05')
     (data,) = bag.glob('*.mcap')
     data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
-    done = run('replay', bag, '--out', tmp_path / 'out')
+    done = run_tool('replay', bag, '--out', tmp_path / 'out')
     assert done.returncode == 2 and done.stderr.startswith('replay: error: ')
     assert not (tmp_path / 'out').exists() and not (tmp_path / 'out.partial').exists()
 
 
 def test_force_replaces_only_when_complete(tmp_path: Path) -> None:
     bag = tmp_path / 'step'
-    ok('scenario', 'step', '--out', bag, '--duration', '0.02')
-    ok('scenario', 'ramp', '--out', bag, '--duration', '0.02', '--force')
+    tool_ok('scenario', 'step', '--out', bag, '--duration', '0.02')
+    tool_ok('scenario', 'ramp', '--out', bag, '--duration', '0.02', '--force')
     with BagReader(bag) as reader:
         assert reader.custom(CUSTOM_SCENARIO)['name'] == 'ramp'
     with pytest.raises(BagError, match='no such bag'):
