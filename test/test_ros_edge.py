@@ -12,7 +12,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -21,6 +20,7 @@ from ros_support import isolated_env, new_domain
 
 from mems_accel.bags import CUSTOM_PARAMETERS, BagReader
 from mems_accel.replay import grid, read_commands
+from mems_accel.ros.harness import wait_for_lines
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 120
@@ -58,18 +58,6 @@ def stop(process: subprocess.Popen[str], sig: int = signal.SIGINT) -> tuple[int,
     return process.returncode, out, err
 
 
-def wait_for_lines(process: subprocess.Popen[str], wanted: set[str]) -> None:
-    """Read ``process``'s stdout until every wanted line came (bounded by TIMEOUT_S)."""
-    assert process.stdout is not None
-    deadline = time.monotonic() + TIMEOUT_S
-    while wanted and time.monotonic() < deadline:
-        line = process.stdout.readline()
-        if not line:
-            break
-        wanted.discard(line.strip())
-    assert not wanted, f'never printed: {wanted}'
-
-
 @pytest.fixture(scope='module')
 def step(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp('commands') / 'step'
@@ -85,7 +73,7 @@ def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
     node = start('sensor_node', '--ros-args', '-p', 'use_sim_time:=true', env=env)
     record = start('record', '--out', live, env=env)
     try:
-        wait_for_lines(record, {'record: parameters of /mems_accel stored'})
+        wait_for_lines(record, {'record: parameters of /mems_accel stored'}, TIMEOUT_S)
         played = tool('play', step, '--clock', '--subscribers', '2', env=env)
         assert played.returncode == 0, played.stderr
     finally:
@@ -118,7 +106,7 @@ def test_a_namespaced_node_recorded_and_played(tmp_path: Path, step: Path) -> No
         'record', '--out', live, '--node', '/imu1/mems_accel', '--until-ns', last, *ns, env=env
     )
     try:
-        wait_for_lines(record, {'record: parameters of /imu1/mems_accel stored'})
+        wait_for_lines(record, {'record: parameters of /imu1/mems_accel stored'}, TIMEOUT_S)
         played = tool(
             'play', step, '--clock', '--subscribers', '2', '--tail', '0.01', *ns, env=env
         )

@@ -113,13 +113,26 @@ def record_live_run(
 
 def _wait_for_publishers(record: subprocess.Popen[str], timeout_s: float) -> None:
     """Read ``record``'s lines until every output topic has a publisher."""
-    assert record.stdout is not None
-    wanted = {f'record: {qualify(topic)} has a publisher' for topic in OUTPUT_TYPES}
+    wait_for_lines(
+        record, {f'record: {qualify(topic)} has a publisher' for topic in OUTPUT_TYPES}, timeout_s
+    )
+
+
+def wait_for_lines(process: subprocess.Popen[str], wanted: set[str], timeout_s: float) -> None:
+    """Read ``process``'s stdout until each of the ``wanted`` lines came.
+
+    Raises
+    ------
+    MemsAccelError
+        The process ended, or ``timeout_s`` passed, before all of them came.
+    """
+    assert process.stdout is not None
+    missing = set(wanted)
     deadline = time.monotonic() + timeout_s
-    while wanted and time.monotonic() < deadline:
-        line = record.stdout.readline()
+    while missing and time.monotonic() < deadline:
+        line = process.stdout.readline()
         if not line:
             break
-        wanted.discard(line.strip())
-    if wanted:
-        raise MemsAccelError(f'record never saw: {", ".join(sorted(wanted))}')
+        missing.discard(line.strip())
+    if missing:
+        raise MemsAccelError(f'never printed: {", ".join(sorted(missing))}')

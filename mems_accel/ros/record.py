@@ -187,10 +187,10 @@ class _Recorder:
         self.bad_stamps = 0
         self.subscriptions: dict[str, Any] = {}
         for given, kind in types.items():
+            topic = node.resolve_topic_name(given)  # as stored: remapped, fully qualified
             subscription = node.create_subscription(
-                factory.type(kind), given, self._store_for(kind, given), _QOS, raw=True
+                factory.type(kind), topic, self._store_for(kind, topic), _QOS, raw=True
             )
-            topic = subscription.topic_name
             bag.add_topic(topic, kind)
             self.subscriptions[topic] = subscription
             self.counts[topic] = 0
@@ -198,9 +198,8 @@ class _Recorder:
         self.gating = [t for t in self.subscriptions if t in outputs] or list(self.subscriptions)
         self.matched: set[str] = set()
 
-    def _store_for(self, kind: str, given: str) -> Any:
+    def _store_for(self, kind: str, topic: str) -> Any:
         stamped = kind != 'rosgraph_msgs/msg/Clock'
-        topic = self.node.resolve_topic_name(given)
 
         def store(data: bytes) -> None:
             stamp = header_stamp_ns(data) if stamped else -1
