@@ -19,6 +19,7 @@ import rclpy.utilities
 from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -146,23 +147,13 @@ class _ParameterRequest:
         if answer is None or len(answer.values) != len(PARAMETERS):
             raise MemsAccelError(f'{self.service}: no usable answer')
         return {
-            spec.name: _value(spec.kind, value)
-            for spec, value in zip(PARAMETERS.values(), answer.values, strict=True)
+            name: parameter_value_to_python(value)
+            for name, value in zip(PARAMETERS, answer.values, strict=True)
         }
 
     @property
     def expired(self) -> bool:
         return time.monotonic() > self.deadline
-
-
-def _value(kind: type, value: Any) -> Value:
-    if kind is bool:
-        return bool(value.bool_value)
-    if kind is str:
-        return str(value.string_value)
-    if kind is int:
-        return int(value.integer_value)
-    return float(value.double_value)
 
 
 def _ros_argv(argv: Sequence[str] | None) -> tuple[list[str], list[str]]:
