@@ -21,6 +21,14 @@ def _displacement(path: Path) -> dict[int, tuple[float, float, float]]:
         }
 
 
+def _readings(path: Path) -> dict[int, tuple[float, float, float]]:
+    with BagReader(path) as reader:
+        return {
+            stamp: (m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
+            for _, stamp, m in reader.messages(['/imu/data_raw'])
+        }
+
+
 def test_recorded_live_run_equals_the_replay(tmp_path: Path) -> None:
     commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
     make('scenario', 'step', '--out', commands, '--duration', '0.3')
@@ -45,3 +53,42 @@ def test_recorded_live_run_equals_the_replay(tmp_path: Path) -> None:
     assert found_live['input'] == found_replay['input'] == 'step'
     assert found_live['steady_state_m'] == pytest.approx(found_replay['steady_state_m'], rel=1e-12)
     assert found_live['max_error_vs_closed_form_m'] < 1e-12 * found_live['steady_state_m']
+
+
+#: Force feedback with Brownian force noise: the loop's bits depend on every noise draw.
+LOOP = {
+    'sense_topology': 'differential',
+    'readout_mode': 'force_feedback',
+    'brownian_noise': 'true',
+    'damping_n_s_per_m': '1e-6',
+    'noise_seed': '3',
+}
+
+
+def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
+    """The live loop (1 MHz, decimated to 1 kHz) is replay's loop: same kernel, same seeded
+    noise, same edges from the bag's start, so the readings are equal bit for bit."""
+    commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
+    make('scenario', 'step', '--out', commands, '--duration', '0.3', '--amplitude', '100')
+    node_args = [arg for name, value in LOOP.items() for arg in ('-p', f'{name}:={value}')]
+    run = record_live_run(commands, recorded, env=isolated_env(new_domain()), node_args=node_args)
+    assert run.record_code == 0, run.record_stderr
+    assert run.node_code == 0, run.node_stderr
+    assert 'late' not in run.node_stderr, run.node_stderr
+    make(
+        'replay',
+        commands,
+        '--out',
+        replayed,
+        *(arg for name, value in LOOP.items() for arg in ('--set', f'{name}={value}')),
+    )
+    live, offline = _readings(recorded), _readings(replayed)
+    assert set(live) == set(offline) and len(offline) == 301
+    stamps = sorted(offline)
+    a = np.array([live[s] for s in stamps])
+    b = np.array([offline[s] for s in stamps])
+    np.testing.assert_array_equal(a, b)
+    assert abs(b[-1, 0] - 100.0) < 2.0  # the step, read through the loop
+    x_live, x_offline = _displacement(recorded), _displacement(replayed)
+    x = np.array([x_live[s] for s in stamps]) - np.array([x_offline[s] for s in stamps])
+    assert np.abs(x).max() < 1e-18  # rounding of the re-based input (test_live_loop.py)

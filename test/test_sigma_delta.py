@@ -255,14 +255,25 @@ def test_replay_in_force_feedback_is_the_offline_loop(
     assert abs(reading[-1, 0] - 200.0) < 1e-3 * FULL  # the step, held and read
 
 
-def test_the_live_node_refuses_force_feedback(capsys: pytest.CaptureFixture[str]) -> None:
-    """Not built live yet: the node says so in one line and exits 2 (nothing published)."""
+@pytest.mark.parametrize(
+    ('args', 'name'),
+    [
+        (['-p', 'readout_mode:=force_feedback'], 'readout_mode'),  # one electrode
+        (['-p', 'sense_topology:=differential', '-p', 'readout_mode:=force_feedback',
+          '-p', 'output_mode:=on_input'], 'output_mode'),
+        (['-p', 'sense_topology:=differential', '-p', 'readout_mode:=force_feedback',
+          '-p', 'adc_bits:=12'], 'adc_bits'),
+    ],
+)  # fmt: skip
+def test_the_live_node_refuses_a_loop_it_cannot_run(
+    args: list[str], name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The node says why in one line, naming the parameter, and exits 2 (nothing published)."""
     from mems_accel.ros import node
 
-    args = ['sensor_node', '--ros-args', '-p', 'sense_topology:=differential']
-    assert node.main([*args, '-p', 'readout_mode:=force_feedback']) == 2
+    assert node.main(['sensor_node', '--ros-args', *args]) == 2
     err = capsys.readouterr().err
-    assert err.count('\n') == 1 and 'readout_mode' in err and 'offline only' in err, err
+    assert err.count('\n') == 1 and name in err, err
 
 
 def test_analyze_draws_the_loop_step_against_open_loop(tmp_path) -> None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..config.params import NodeSettings, SensorParams
 from ..constants import AXES
-from ..errors import MemsAccelError, ParameterError
+from ..errors import MemsAccelError
 from ..motion.dynamics import NS_PER_S
 from ..motion.inputs import IntArray
 from ..motion.mounting import IDENTITY_RPY, to_sensor_axes
@@ -342,12 +342,8 @@ def replay(
     prepared = prepare(sensor, log, mount_rpy_rad=settings.mount_rpy_rad)
     readout = sensor.readout(rate_hz=rate)
     loop = force_feedback(sensor, log, rate_hz=rate, mount_rpy_rad=settings.mount_rpy_rad)
-    if loop is not None and on_input:
-        raise ParameterError(
-            'output_mode',
-            'on_input cannot go with readout_mode force_feedback: its decimator gives the '
-            'reading at a fixed output rate, not at the input stamps',
-        )
+    if loop is not None:
+        loop.settings.check_output_mode(settings.output_mode)
     custom = {
         CUSTOM_PARAMETERS: {**params.to_values(), 'frame_id': settings.frame_id},
         CUSTOM_REPLAY: {
@@ -467,7 +463,12 @@ def force_feedback(
     segments = sensor.input_segments(accel_mps2=accel, force_n=force)
     settings = sigma_delta.LoopSettings.of(sensor.params)
     return sigma_delta.ForceFeedback(
-        sensor.axes, settings, segments, start_ns=log.start_ns, output_rate_hz=rate_hz
+        sensor.axes,
+        settings,
+        segments,
+        start_ns=log.start_ns,
+        output_rate_hz=rate_hz,
+        readout=sensor.readout(rate_hz=rate_hz),
     )
 
 

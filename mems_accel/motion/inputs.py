@@ -76,6 +76,20 @@ class InputSegments:
         force_b, slope_b = other.at(stamps)
         return InputSegments(stamps, force_a + force_b, slope_a + slope_b)
 
+    def first_difference_ns(self, other: InputSegments, since_ns: int) -> int | None:
+        """The first instant at or after ``since_ns`` from which ``other`` is another input.
+
+        Two piecewise-linear inputs agree on ``[since, inf)`` exactly when force and slope
+        agree at ``since`` and at every breakpoint of either after it; the first one where
+        they do not is returned [int ns], None when they are the same input.
+        """
+        stamps = np.union1d(self.start_ns, other.start_ns)
+        stamps = np.concatenate([[np.int64(since_ns)], stamps[stamps > since_ns]])
+        force_a, slope_a = self.at(stamps)
+        force_b, slope_b = other.at(stamps)
+        differ = np.flatnonzero((force_a != force_b) | (slope_a != slope_b))
+        return int(stamps[differ[0]]) if differ.size else None
+
     def from_time(self, start_ns: int) -> InputSegments:
         """The input seen from ``start_ns`` on: a breakpoint at ``start_ns``, none before.
 

@@ -307,6 +307,15 @@ class Readout:
             a[:, i] = model.reading_mps2(y[:, i])
         return Readings(x, c, self._electronics(np.asarray(stamps_ns, dtype=np.int64), a))
 
+    def output_terms(self, stamps_ns: IntArray, reading_mps2: FloatArray) -> FloatArray:
+        """The output-referred terms alone on readings made elsewhere (rows: stamps, columns:
+        axes, in time order): the biases, the drift and (when set) white noise and the ADC.
+
+        The force-feedback loop's decimated readings go through here, live and offline; its
+        own converter replaces the rest of the chain.
+        """
+        return self._electronics(np.asarray(stamps_ns, dtype=np.int64), reading_mps2)
+
     def _electronics(self, stamps_ns: IntArray, reading_mps2: FloatArray) -> FloatArray:
         """Biases, white noise and the ADC of calibrated readings (rows: stamps, columns: axes).
 

@@ -33,8 +33,9 @@ the ADC's clip does.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,8 +48,8 @@ from ..errors import MemsAccelError, ParameterError
 from ..motion.dynamics import NS_PER_S, FloatArray, Oscillator, discretize
 from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import period_ns
-from ..motion.simulate import evaluate, segment_states
-from .chain import Readings
+from ..motion.simulate import SegmentStates, evaluate, segment_states
+from .chain import Readings, Readout
 
 #: Child seeds of ``noise_seed`` for the loop's force noise: ``spawn_key=(SEED_KEY, axis)``,
 #: apart from the readout's own children so their streams keep their numbers.
@@ -113,6 +114,22 @@ class LoopSettings:
             seed=params.noise_seed,
         )
 
+    @staticmethod
+    def check_output_mode(output_mode: str) -> None:
+        """Refuse ``output_mode: on_input`` (the decimator needs a fixed output rate).
+
+        Raises
+        ------
+        ParameterError
+            ``output_mode`` is ``on_input``.
+        """
+        if output_mode == 'on_input':
+            raise ParameterError(
+                'output_mode',
+                'on_input cannot go with readout_mode force_feedback: its decimator gives the '
+                'reading at a fixed output rate, not at the input stamps',
+            )
+
     @property
     def period_ns(self) -> int:
         """``h`` [int ns]."""
@@ -148,6 +165,48 @@ class LoopState:
     v_m_per_s: float = 0.0
     previous_m: float = 0.0
     integral_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class LoopCheckpoint:
+    """One axis's loop at an edge: what a new :class:`AxisLoop` continues from.
+
+    The live sensor keeps one per output sample and restarts from the latest one before a
+    late command's stamp (:mod:`mems_accel.sensor.loop`).
+
+    Attributes
+    ----------
+    edge
+        The next edge to simulate, counted from the loop's origin.
+    time_ns
+        Its instant [int ns].
+    oscillator, open_loop
+        The open-loop motion the loop ran on (its part of the state at ``time_ns``).
+    state
+        The feedback part of the motion and the compensator's memory at ``time_ns``.
+    bits, first_bit
+        The decimator's history: the last bits, from edge ``first_bit``.
+    rng
+        The force noise generator's state (None without noise).
+    contacts
+        Edges on a stop so far.
+    """
+
+    edge: int
+    time_ns: int
+    oscillator: Oscillator
+    open_loop: SegmentStates
+    state: LoopState
+    bits: NDArray[np.int8]
+    first_bit: int
+    rng: Mapping[str, Any] | None
+    contacts: int
+
+    def motion(self) -> tuple[float, float]:
+        """The whole motion at ``time_ns``: displacement [m] and velocity [m/s], open-loop
+        part plus feedback part."""
+        x, v = evaluate(self.oscillator, self.open_loop, np.array([self.time_ns]))
+        return float(x[0]) + self.state.x_m, float(v[0]) + self.state.v_m_per_s
 
 
 @dataclass(frozen=True)
@@ -261,10 +320,13 @@ def cic_density(
 class AxisLoop:
     """One axis in force feedback from rest at ``start_ns``, advanced chunk by chunk.
 
-    ``segments``: the command force (the electrostatic bias is added here). Each
-    :meth:`advance` runs the loop up to the last stamp it is given and continues where the
-    previous call ended, so chunks give the same numbers as one call (the sinc^N keeps the
-    last ``N R + 1`` bits).
+    ``segments``: the command force (the electrostatic bias is added here unless ``biased``).
+    Each :meth:`advance` runs the loop up to the last stamp it is given and continues where
+    the previous call ended, so chunks give the same numbers as one call (the sinc^N keeps
+    the last ``N R + 1`` bits). ``resume``: continue from a :meth:`checkpoint` of a loop with
+    the same origin ``start_ns`` instead of from rest, under ``segments`` (which may differ
+    from that loop's after the checkpoint's instant) and ``model`` (which may have new
+    parameters: they act from the checkpoint's edge on).
     """
 
     def __init__(
@@ -277,6 +339,8 @@ class AxisLoop:
         output_rate_hz: float,
         axis_index: int,
         keep_bits: bool = False,
+        biased: bool = False,
+        resume: LoopCheckpoint | None = None,
     ) -> None:
         self.model = model
         self.keep_bits = keep_bits
@@ -284,14 +348,13 @@ class AxisLoop:
         self.start_ns = start_ns
         self.ratio = settings.ratio(output_rate_hz)
         self.force_n = settings.feedback_force_n(model)
+        if not biased:
+            segments = model.with_bias(segments, start_ns)
         rest = model.rest_state
-        self._states = segment_states(
-            model.oscillator,
-            model.with_bias(segments, start_ns),
-            start_ns,
-            x0_m=rest.x_m,
-            v0_m_per_s=rest.v_m_per_s,
-        )
+        begin_ns, (x0, v0) = start_ns, (rest.x_m, rest.v_m_per_s)
+        if resume is not None:
+            begin_ns, (x0, v0) = resume.time_ns, resume.motion()
+        self._states = segment_states(model.oscillator, segments, begin_ns, x0_m=x0, v0_m_per_s=v0)
         self._sigma = 0.0
         if settings.brownian and model.damping_n_s_per_m > 0.0:
             self._sigma = math.sqrt(
@@ -316,6 +379,29 @@ class AxisLoop:
         self._edge0 = 0
         self.overloads = 0
         self.contacts = 0
+        if resume is not None:
+            loop = resume.state
+            self._state = LoopState(0.0, 0.0, loop.previous_m, loop.integral_m)
+            self._next = self._edge0 = resume.edge
+            self.bits, self.first_bit = resume.bits, resume.first_bit
+            self.contacts = resume.contacts
+            if resume.rng is not None:
+                self._rng.bit_generator.state = resume.rng
+
+    def checkpoint(self) -> LoopCheckpoint:
+        """The loop at its next edge (after the last one simulated), to resume from."""
+        h = self.settings.period_ns
+        return LoopCheckpoint(
+            edge=self._next,
+            time_ns=self.start_ns + h * self._next,
+            oscillator=self.model.oscillator,
+            open_loop=self._states,
+            state=self._state,
+            bits=self.bits,
+            first_bit=self.first_bit,
+            rng=self._rng.bit_generator.state if self._sigma else None,
+            contacts=self.contacts,
+        )
 
     def advance(self, stamps_ns: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Displacement [m], velocity [m/s] at the last edge at or before each stamp, and the
@@ -374,7 +460,9 @@ class ForceFeedback:
     :meth:`block` is :meth:`mems_accel.readout.chain.Readout.block` for this mode: the
     displacement at the last loop edge at or before each stamp, plate 1's capacitance
     ``eps0 A / (d0 - x)`` (plate 2 follows, ``1/C1 + 1/C2 = 2 d0 / (eps0 A)``) and the
-    decimated reading; chunks in time order continue the loop.
+    decimated reading; chunks in time order continue the loop. ``readout``: its
+    output-referred terms (:meth:`~mems_accel.readout.chain.Readout.output_terms`: biases,
+    drift) act on the decimated reading, as in the live node; None: the loop's reading alone.
     """
 
     def __init__(
@@ -385,7 +473,10 @@ class ForceFeedback:
         *,
         start_ns: int,
         output_rate_hz: float,
+        readout: Readout | None = None,
     ) -> None:
+        self.readout = readout
+        self.settings = settings
         self.loops = {
             axis: AxisLoop(
                 axes[axis],
@@ -417,6 +508,8 @@ class ForceFeedback:
         for column, loop in enumerate(self.loops.values()):
             x[:, column], v[:, column], a[:, column] = loop.advance(stamps_ns)
             c[:, column] = loop.model.capacitance_f(x[:, column])
+        if self.readout is not None:
+            a = self.readout.output_terms(stamps_ns, a)
         return Readings(x, c, a), v
 
 

@@ -45,7 +45,7 @@ from rclpy.serialization import deserialize_message
 from ..cli.common import ArgumentParser, single_threaded_blas
 from ..config.params import NODE_NAME, PARAMETERS, NodeSettings, ParamSpec, SensorParams, Value
 from ..device.model import build_axes
-from ..errors import MemsAccelError, ParameterError
+from ..errors import MemsAccelError
 from ..io.messages import (
     ACCELERATION_TOPICS,
     COMMAND_TYPES,
@@ -60,6 +60,7 @@ from ..io.messages import (
 from ..motion.mounting import vector_to_sensor_axes
 from ..motion.sampling import first_sample_ns, period_ns
 from ..readout.chain import Readout, ReadoutSettings
+from ..readout.sigma_delta import LoopSettings
 from ..sensor.health import HealthState, diagnose, softened
 from ..sensor.live import LiveSensor, seconds_to_ns
 from .qos import SENSOR_QOS, STATUS_DEPTH
@@ -130,10 +131,11 @@ class SensorNode(Node):
         self._params = SensorParams.from_values(values)
         self._settings = NodeSettings.from_values(values)
         self._axes = build_axes(self._params)
-        if self._params.readout_mode == 'force_feedback':  # issue 16: offline only for now
-            raise ParameterError(
-                'readout_mode', 'force_feedback runs offline only (Sensor.simulate, replay)'
-            )
+        #: The force-feedback loop (readout_mode force_feedback), None in open loop.
+        self._loop: LoopSettings | None = None
+        if self._params.readout_mode == 'force_feedback':
+            self._loop = LoopSettings.of(self._params)
+            self._loop.check_output_mode(self._settings.output_mode)
         self._factory = MessageFactory.for_rclpy()
         self._encoder = OutputEncoder(self._settings.frame_id)
         self._live: LiveSensor | None = None
@@ -220,8 +222,11 @@ class SensorNode(Node):
             return SetParametersResult(successful=True)
         try:
             values = self._values(changes)
-            build_axes(SensorParams.from_values(values))
+            params = SensorParams.from_values(values)
+            build_axes(params)
             NodeSettings.from_values(values)
+            if params.readout_mode == 'force_feedback':  # e.g. no readout noise in the loop
+                LoopSettings.of(params)
         except MemsAccelError as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
@@ -248,7 +253,7 @@ class SensorNode(Node):
                 self._live.reconfigure(
                     self._axes, params.input_hold, rate_hz=settings.output_rate_hz
                 )
-                self._encoder = OutputEncoder(settings.frame_id, self._live.readout.covariance)
+                self._encoder = OutputEncoder(settings.frame_id, self._live.covariance)
         if settings.output_rate_hz != self._settings.output_rate_hz:
             self._settings = settings
             self.destroy_timer(self._tick_timer)
@@ -313,8 +318,9 @@ class SensorNode(Node):
                 hold=self._params.input_hold,
                 max_command_latency_ns=seconds_to_ns(self._settings.max_command_latency_s),
                 readout=readout,
+                loop=self._loop,
             )
-            self._encoder = OutputEncoder(self._settings.frame_id, readout.covariance)
+            self._encoder = OutputEncoder(self._settings.frame_id, live.covariance)
             self._next_ns = first_sample_ns(now, self._period_ns())
             self._pending.clear()
         return live
@@ -538,7 +544,8 @@ class SensorNode(Node):
             dropped_commands=self._dropped_commands,
             counters=None if live is None else replace(live.counters),
             at_stop=(0, 0, 0) if live is None else live.at_stop,
-            clipped=0 if live is None else live.readout.clipped,
+            clipped=0 if live is None else live.clipped,
+            force_feedback=self._loop is not None,
             worst_linearization=self._worst_linearization,
         )
         statuses = diagnose(self._axes, state, self._reported)

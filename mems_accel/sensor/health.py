@@ -69,7 +69,10 @@ class HealthState:
     at_stop
         Per axis, the stop the mass rests on (-1, 0, +1).
     clipped
-        Readings clipped by the ADC.
+        Readings clipped by the ADC, or with ``force_feedback`` on the loop's end code (an
+        overload: the input is beyond ``+-F_fb / m``).
+    force_feedback
+        Whether the reading comes from the force-feedback loop.
     worst_linearization
         Per axis, the worst linearization error of the electrostatic force since the last
         report (relative to the spring force).
@@ -87,6 +90,7 @@ class HealthState:
     counters: Counters | None = None
     at_stop: tuple[int, ...] = (0, 0, 0)
     clipped: int = 0
+    force_feedback: bool = False
     worst_linearization: Mapping[str, float] = field(default_factory=dict)
 
     @property
@@ -172,7 +176,12 @@ def _model(
     elif any(at_stop):
         level, text = WARN, 'proof mass on a stop'
     elif fresh_clips > 0:
-        level, text = WARN, f'{fresh_clips} readings clipped by the ADC since last report'
+        level = WARN
+        text = (
+            f'{fresh_clips} readings overloaded the force-feedback loop since last report'
+            if state.force_feedback
+            else f'{fresh_clips} readings clipped by the ADC since last report'
+        )
     elif worst > LINEARIZATION_LIMIT:
         level = WARN
         text = (

@@ -15,6 +15,11 @@ published, the trajectories are rebuilt from the anchor with the command in plac
 ("re-propagated from the stamp"): what was published stays published, and every later sample
 is what the model gives with the command acting from its stamp. A stamp older than the window
 or in the future acts on arrival instead and is counted. A zero stamp means "now".
+
+In ``readout_mode: force_feedback`` (``loop`` given) the sigma-delta loop of
+:mod:`mems_accel.readout.sigma_delta` replaces the trajectories and the open-loop readout
+(:class:`~mems_accel.sensor.loop.LiveLoop`): its checkpoints, one per sample, are where a
+changed input restarts it, and the anchor is one of them.
 """
 
 from __future__ import annotations
@@ -30,9 +35,12 @@ from ..config.params import InputHold
 from ..constants import AXES
 from ..device.model import AxisModel
 from ..motion.dynamics import NS_PER_S
+from ..motion.inputs import InputSegments
 from ..motion.trajectory import AxisState, AxisTrajectory
 from ..readout.chain import IDENTITY, Readout, apply_matrix
+from ..readout.sigma_delta import LoopSettings
 from .commands import CommandInput, CommandKind, Triple
+from .loop import LiveLoop
 
 Outcome = Literal['applied', 'late', 'future', 'rejected']
 
@@ -86,6 +94,9 @@ class LiveSensor:
         How far in the past a command's stamp may lie and still act from its stamp.
     readout
         Noise and electronics (:class:`~mems_accel.readout.chain.Readout`); none by default.
+        With ``loop``, only its output-referred terms (biases, drift) and input matrix act.
+    loop
+        The force-feedback loop (``readout_mode: force_feedback``); None: open loop.
     """
 
     #: The anchor: its instant [int ns], and there each axis's state and readout filter state.
@@ -101,6 +112,7 @@ class LiveSensor:
         hold: InputHold = 'zoh',
         max_command_latency_ns: int = 5_000_000,
         readout: Readout | None = None,
+        loop: LoopSettings | None = None,
     ) -> None:
         self.axes = dict(axes)
         self.readout = readout or Readout(self.axes, rate_hz=1000.0)
@@ -115,6 +127,8 @@ class LiveSensor:
         self._at_stop: tuple[int, ...] = (0, 0, 0)
         self._trajectories: dict[str, AxisTrajectory] = {}
         self._trailing: dict[str, AxisTrajectory] = {}
+        self.loop_settings = loop
+        self._loop: LiveLoop | None = None
         self._rebuild()
 
     @property
@@ -126,6 +140,20 @@ class LiveSensor:
     def at_stop(self) -> tuple[int, ...]:
         """Per axis, the stop the proof mass rests on at the last sample (-1, 0, +1)."""
         return self._at_stop
+
+    @property
+    def clipped(self) -> int:
+        """Readings on the end of the range so far: clipped by the ADC (open loop) or on
+        the loop's end code (force feedback: an overload)."""
+        if self._loop is not None:
+            return sum(self._loop.overloads.values())
+        return self.readout.clipped
+
+    @property
+    def covariance(self) -> tuple[float, ...]:
+        """The Imu ``linear_acceleration_covariance`` [(m/s^2)^2]: the readout's in open
+        loop; unknown (zeros, REP 145) in force feedback, whose in-band noise is tonal."""
+        return (0.0,) * 9 if self._loop is not None else self.readout.covariance
 
     # -- commands ---------------------------------------------------------------------------
 
@@ -199,6 +227,8 @@ class LiveSensor:
         reached it) take it without a rebuild. Returns False when the general path is needed.
         """
         latest = self._input.latest_ns(default=self._anchor_ns)
+        if self._loop is not None:
+            return False  # the loop restarts from a checkpoint (see _rebuild)
         if self.hold != 'zoh' or stamp_ns < self._last_ns or stamp_ns <= latest:
             return False
         forces = self._input.appended_forces(self.axes, kind, triple)
@@ -233,6 +263,8 @@ class LiveSensor:
         """
         if not self._input.finite(self.axes):
             return False
+        if self._loop is not None:
+            return True  # a bounded force on a mass between stops
         states = [self._trajectories[axis].state_at(self._last_ns) for axis in AXES]
         return all(math.isfinite(s.x_m) and math.isfinite(s.v_m_per_s) for s in states)
 
@@ -244,8 +276,12 @@ class LiveSensor:
         """Switch to new axis models and hold at the last sample, with no jump in the state.
 
         ``rate_hz``: a new output rate for the readout's white noise band. A state that is
-        not finite (never expected: see :meth:`sample`) restarts at rest instead.
+        not finite (never expected: see :meth:`sample`) restarts at rest instead. In force
+        feedback the new models act from the loop edge after the last sample.
         """
+        if self._loop is not None:
+            self._reconfigure_loop(self._loop, axes, hold, rate_hz or self.readout.rate_hz)
+            return
         states = {axis: self._trajectories[axis].state_at(self._last_ns) for axis in AXES}
         self._anchor_ns = self._last_ns
         self._anchor_states = states
@@ -260,6 +296,18 @@ class LiveSensor:
             self._reset_to_rest()
             return
         self._rebuild()
+
+    def _reconfigure_loop(
+        self, loop: LiveLoop, axes: dict[str, AxisModel], hold: InputHold, rate_hz: float
+    ) -> None:
+        self.axes = dict(axes)
+        self.hold = hold
+        before = self.readout.input_matrix
+        self.readout.retune(self.axes, rate_hz=rate_hz)
+        self._realign(before, self.readout.input_matrix)
+        self._input.rebuild(self.axes, hold, self._anchor_ns)
+        self._anchor_ns = loop.reconfigure(self.axes, self._input.segments, output_rate_hz=rate_hz)
+        self._trim()
 
     def _realign(self, before: tuple[float, ...], after: tuple[float, ...]) -> None:
         """The held acceleration commands as the masses see them under a new input matrix
@@ -287,6 +335,10 @@ class LiveSensor:
         t_ns = max(t_ns, self._last_ns)
         self._last_ns = t_ns
         self._now_ns = max(self._now_ns, t_ns)
+        if self._loop is not None:
+            sample = self._sample_loop(self._loop, t_ns)
+            self._advance_anchor(self._now_ns - self.max_command_latency_ns)
+            return sample
         sample = self._sample(t_ns)
         if not _finite_sample(sample):
             self._reset_to_rest()
@@ -302,6 +354,7 @@ class LiveSensor:
         self.counters.nonfinite_resets += 1
         self._anchor_at_rest(self._last_ns)
         self._input.clear()
+        self._loop = None
         self._rebuild()
 
     def _anchor_at_rest(self, t_ns: int) -> None:
@@ -345,12 +398,31 @@ class LiveSensor:
             (stop[0], stop[1], stop[2]),
         )
 
+    def _sample_loop(self, loop: LiveLoop, t_ns: int) -> Sample:
+        """The loop's sample at ``t_ns``, with the output-referred error terms."""
+        out = loop.sample(t_ns)
+        self._at_stop = out.at_stop
+        self.counters.contacts = loop.contacts
+        stamps = np.array([t_ns], dtype=np.int64)
+        a0, a1, a2 = self.readout.output_terms(stamps, np.array([out.reading_mps2]))[0].tolist()
+        c0, c1, c2 = (
+            self.axes[axis].capacitance_f(x)
+            for axis, x in zip(AXES, out.displacement_m, strict=True)
+        )
+        return Sample(
+            t_ns, out.displacement_m, out.velocity_m_per_s, (c0, c1, c2), (a0, a1, a2), out.at_stop
+        )
+
     # -- internals --------------------------------------------------------------------------
 
     def _advance_anchor(self, target_ns: int) -> None:
         """Move the anchor forward to ``target_ns`` (never back, never past the samples)."""
         target_ns = min(target_ns, self._last_ns)
         if target_ns <= self._anchor_ns:
+            return
+        if self._loop is not None:  # the anchor is the latest checkpoint at or before target
+            self._anchor_ns = max(self._anchor_ns, self._loop.forget(target_ns))
+            self._trim()
             return
         self._anchor_states = {axis: self._trailing[axis].state_at(target_ns) for axis in AXES}
         for walker in self._trailing.values():
@@ -369,8 +441,12 @@ class LiveSensor:
         self._input.trim(self._anchor_ns)
 
     def _rebuild(self) -> None:
+        before = self._input.segments
         self._input.rebuild(self.axes, self.hold, self._anchor_ns)
         segments = self._input.segments
+        if self.loop_settings is not None:
+            self._rebuild_loop(self.loop_settings, before, segments)
+            return
         # Two walkers over the same input: one follows the samples, one trails at the anchor
         # (where late commands may still land) so that moving the anchor costs one step. A
         # readout filter rides on both: its state at the anchor restarts the next rebuild.
@@ -399,6 +475,34 @@ class LiveSensor:
                 state = walker.state_at(self._last_ns)
                 assert walker.observer is not None
                 walker.observer.output(self._last_ns, state.x_m)
+
+    def _rebuild_loop(
+        self,
+        settings: LoopSettings,
+        before: dict[str, InputSegments],
+        segments: dict[str, InputSegments],
+    ) -> None:
+        """Start the loop at the anchor, or restart it where the input changed."""
+        if self._loop is None:
+            self._loop = LiveLoop(
+                self.axes,
+                settings,
+                segments,
+                origin_ns=self._anchor_ns,
+                output_rate_hz=self.readout.rate_hz,
+            )
+            return
+        if not self._input.finite(self.axes):
+            return  # refused by the caller (_finite), which puts the old input back
+        changes = [
+            before[axis].first_difference_ns(segments[axis], self._anchor_ns)
+            if axis in before
+            else self._anchor_ns
+            for axis in AXES
+        ]
+        found = [change for change in changes if change is not None]
+        if found:
+            self._loop.restart(self.axes, segments, from_ns=min(found))
 
     @staticmethod
     def _filter_states(walkers: dict[str, AxisTrajectory]) -> dict[str, tuple[float, ...]]:

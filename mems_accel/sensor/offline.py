@@ -225,12 +225,14 @@ class Sensor:
         """
         if stamps.size and int(stamps.min()) < start_ns:
             raise CommandError('output stamps must not precede start_ns')
+        rate = median_rate_hz(stamps, default_hz=1.0e3)
         loop = sigma_delta.ForceFeedback(
             self.axes,
             sigma_delta.LoopSettings.of(self.params),
             segments,
             start_ns=start_ns,
-            output_rate_hz=median_rate_hz(stamps, default_hz=1.0e3),
+            output_rate_hz=rate,
+            readout=self.readout(rate_hz=rate),
         )
         readings, v = loop.block(stamps)
         return SimulationResult(

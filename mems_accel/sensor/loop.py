@@ -1,0 +1,170 @@
+"""The force-feedback loop live: the sigma-delta loop run as the samples are asked for.
+
+:class:`LiveLoop` is :class:`~mems_accel.readout.sigma_delta.AxisLoop` per axis, advanced to each
+output sample's last loop edge, the very loop that ``replay`` and ``Sensor.simulate`` run in
+one go (same kernel, same seeded force noise, same decimator). The loop is sequential, so a
+command that arrives after the loop passed its stamp cannot be patched in: after every
+sample each axis leaves a :class:`~mems_accel.readout.sigma_delta.LoopCheckpoint` at its next
+edge, and a change of the input from ``t`` on restarts the loops from the latest checkpoint at
+or before ``t`` (at most one output period before it), re-running the loop from there.
+
+Checkpoints are kept back to the latest one at or before the anchor of
+:class:`~mems_accel.sensor.live.LiveSensor` (``now - max_command_latency``): memory and the
+cost of a late command stay bounded by the latency window.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import AXES
+from ..device.model import AxisModel
+from ..motion.inputs import InputSegments
+from ..readout.sigma_delta import AxisLoop, LoopCheckpoint, LoopSettings
+
+Triple = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class LoopSample:
+    """The loop at one output stamp, per axis (x, y, z): the motion at the last loop edge
+    at or before it and the decimated reading (before the output-referred error terms)."""
+
+    displacement_m: Triple
+    velocity_m_per_s: Triple
+    reading_mps2: Triple
+    at_stop: tuple[int, int, int]
+
+
+class LiveLoop:
+    """The three axes' loops from ``origin_ns`` (at rest there), with checkpoints.
+
+    Parameters
+    ----------
+    axes
+        The axis models.
+    settings
+        The loop (:class:`~mems_accel.readout.sigma_delta.LoopSettings`).
+    segments
+        The input force per axis, bias included [N].
+    origin_ns
+        The first loop edge; edges are at ``origin_ns + n h``.
+    output_rate_hz
+        The output rate, which sets the decimation ratio.
+    """
+
+    def __init__(
+        self,
+        axes: dict[str, AxisModel],
+        settings: LoopSettings,
+        segments: dict[str, InputSegments],
+        *,
+        origin_ns: int,
+        output_rate_hz: float,
+    ) -> None:
+        self.settings = settings
+        self.origin_ns = origin_ns
+        self.output_rate_hz = output_rate_hz
+        #: Outputs on the end code (overloads), per axis, since the start.
+        self.overloads = dict.fromkeys(AXES, 0)
+        #: Checkpoint instants [int ns] and the checkpoints there (None: at rest at the origin).
+        self._times: list[int] = [origin_ns]
+        self._checkpoints: list[dict[str, LoopCheckpoint] | None] = [None]
+        self._last: tuple[int, LoopSample] | None = None
+        self._loops = self._start(axes, segments, None)
+
+    @property
+    def contacts(self) -> int:
+        """Loop edges with a proof mass on a stop, over the loop as it stands."""
+        return sum(loop.contacts for loop in self._loops.values())
+
+    def _start(
+        self,
+        axes: dict[str, AxisModel],
+        segments: dict[str, InputSegments],
+        resume: dict[str, LoopCheckpoint] | None,
+    ) -> dict[str, AxisLoop]:
+        return {
+            axis: AxisLoop(
+                axes[axis],
+                segments[axis],
+                self.settings,
+                start_ns=self.origin_ns,
+                output_rate_hz=self.output_rate_hz,
+                axis_index=i,
+                biased=True,
+                resume=None if resume is None else resume[axis],
+            )
+            for i, axis in enumerate(AXES)
+        }
+
+    def sample(self, t_ns: int) -> LoopSample:
+        """The loop at ``t_ns`` (non-decreasing from call to call), then a checkpoint.
+
+        A stamp on the same loop edge as the previous one gets the previous values: the
+        loop has moved past that edge, and what was published stays published.
+        """
+        edge = (t_ns - self.origin_ns) // self.settings.period_ns
+        if self._last is not None and edge <= self._last[0]:
+            return self._last[1]
+        stamps = np.array([t_ns], dtype=np.int64)
+        x, v, a, stops = [], [], [], []
+        for axis, loop in self._loops.items():
+            before = loop.overloads
+            xs, vs, values = loop.advance(stamps)
+            self.overloads[axis] += loop.overloads - before
+            position = float(xs[0])
+            x.append(position)
+            v.append(float(vs[0]))
+            a.append(float(values[0]))
+            stops.append(int(np.sign(position)) if abs(position) >= loop.model.stop_m else 0)
+        sample = LoopSample(
+            (x[0], x[1], x[2]),
+            (v[0], v[1], v[2]),
+            (a[0], a[1], a[2]),
+            (stops[0], stops[1], stops[2]),
+        )
+        self._last = (edge, sample)
+        checkpoints = {axis: loop.checkpoint() for axis, loop in self._loops.items()}
+        self._times.append(checkpoints[AXES[0]].time_ns)
+        self._checkpoints.append(checkpoints)
+        return sample
+
+    def restart(
+        self, axes: dict[str, AxisModel], segments: dict[str, InputSegments], *, from_ns: int
+    ) -> None:
+        """The input (or the models) changed from ``from_ns`` on: continue from the latest
+        checkpoint at or before it, under ``segments`` and ``axes``; later ones are dropped."""
+        keep = max(1, bisect.bisect_right(self._times, from_ns))
+        del self._times[keep:], self._checkpoints[keep:]
+        self._loops = self._start(axes, segments, self._checkpoints[-1])
+
+    def reconfigure(
+        self,
+        axes: dict[str, AxisModel],
+        segments: dict[str, InputSegments],
+        *,
+        output_rate_hz: float,
+    ) -> int:
+        """New models (and output rate) from the latest checkpoint on; returns its instant.
+
+        Earlier checkpoints are dropped: a command stamped before the change cannot act
+        from its stamp any more. The decimator keeps its bits; with a higher ratio it refills
+        over ``N`` output periods.
+        """
+        self.output_rate_hz = output_rate_hz
+        self.restart(axes, segments, from_ns=self._times[-1])
+        return self.forget(self._times[-1])
+
+    def forget(self, before_ns: int) -> int:
+        """Drop the checkpoints before the latest one at or before ``before_ns``; its instant.
+
+        A later :meth:`restart` must not ask for an instant before the returned one.
+        """
+        first = max(0, bisect.bisect_right(self._times, before_ns) - 1)
+        if first:
+            del self._times[:first], self._checkpoints[:first]
+        return self._times[0]
