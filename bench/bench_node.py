@@ -9,7 +9,8 @@ run, and from this (second) process measures over a window:
 - command-to-first-affected-sample latency: wall time from publishing an accel_cmd stamped
   now to receiving the first displacement sample stamped at or after it (median and p99).
 
-Run: ``.venv/bin/python bench/bench_node.py [--seconds S]``; prints a Markdown table.
+Run: ``.venv/bin/python bench/bench_node.py [--seconds S] [--loop]``; prints a Markdown table
+(``--loop``: force feedback at 1 kHz output, one row per loop clock).
 """
 
 from __future__ import annotations
@@ -147,24 +148,50 @@ def measure(
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=8.0)
+    parser.add_argument(
+        '--loop',
+        action='store_true',
+        help='force feedback instead: the events executor at 1 kHz output, one row per '
+        'loop_rate_hz (the loop is sequential: how fast a clock the node keeps up with)',
+    )
     args = parser.parse_args()
+    first = 'loop Hz' if args.loop else 'executor'
     print(
-        '| executor | requested Hz | received Hz | CPU (1 core) | late samples | skipped | '
+        f'| {first} | requested Hz | received Hz | CPU (1 core) | late samples | skipped | '
         'latency median ms | p99 ms |'
     )
     print('| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |')
     domain = 40
-    for executor_name in ('events', 'single'):
-        for rate in (1000.0, 2000.0, 5000.0, 10000.0):
-            domain += 1
-            row = measure(executor_name, rate, args.seconds, domain)
-            print(
-                f'| {executor_name} | {rate:.0f} | {row["received_hz"]:.0f} | '
-                f'{100 * row["cpu_share"]:.0f} % | {100 * row["late_fraction"]:.1f} % | '
-                f'{row["skipped"]:.0f} | {row["latency_median_ms"]:.2f} | '
-                f'{row["latency_p99_ms"]:.2f} |',
-                flush=True,
+    if args.loop:
+        cases = [
+            (
+                f'{loop:.0e}',
+                'events',
+                1000.0,
+                (
+                    'sense_topology:=differential',
+                    'readout_mode:=force_feedback',
+                    f'loop_rate_hz:={loop}',
+                ),
             )
+            for loop in (2.5e5, 1e6, 2e6, 4e6)
+        ]
+    else:
+        cases = [
+            (name, name, rate, ())
+            for name in ('events', 'single')
+            for rate in (1000.0, 2000.0, 5000.0, 10000.0)
+        ]
+    for label, executor_name, rate, extra in cases:
+        domain += 1
+        row = measure(executor_name, rate, args.seconds, domain, extra)
+        print(
+            f'| {label} | {rate:.0f} | {row["received_hz"]:.0f} | '
+            f'{100 * row["cpu_share"]:.0f} % | {100 * row["late_fraction"]:.1f} % | '
+            f'{row["skipped"]:.0f} | {row["latency_median_ms"]:.2f} | '
+            f'{row["latency_p99_ms"]:.2f} |',
+            flush=True,
+        )
     return 0
 
 
