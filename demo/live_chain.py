@@ -14,12 +14,13 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from mems_accel.config.params import SenseTopology
 from mems_accel.errors import MemsAccelError
-from mems_accel.io.messages import COMMAND_TYPES, OUTPUT_TYPES
+from mems_accel.io.messages import COMMAND_TYPES, output_types
 from mems_accel.io.replay import grid, read_commands
 from mems_accel.names import qualify
 
@@ -42,6 +43,7 @@ def record_live_run(
     *,
     env: Mapping[str, str],
     node_args: Sequence[str] = (),
+    sense_topology: SenseTopology = 'single',
     rate_hz: float = 1000.0,
     delay_s: float = 0.05,
     timeout_s: float = 120.0,
@@ -50,7 +52,9 @@ def record_live_run(
 
     The node publishes each sample ``delay_s`` after its stamp (``output_delay_s``) and lets
     commands act from their stamp up to twice that late, so a loaded machine gives the same
-    samples as ``replay``; ``node_args`` are more ``-p NAME:=VALUE`` arguments.
+    samples as ``replay``; ``node_args`` are more ``-p NAME:=VALUE`` arguments. The node's
+    ``sense_topology`` is given apart: it decides the outputs waited for (``differential``
+    adds ``capacitance_opposite``).
 
     Raises
     ------
@@ -65,13 +69,15 @@ def record_live_run(
             '--ros-args',
             *('-p', 'use_sim_time:=true', '-p', f'output_rate_hz:={rate_hz}'),
             *('-p', f'max_command_latency_s:={2 * delay_s}', '-p', f'output_delay_s:={delay_s}'),
+            *('-p', f'sense_topology:={sense_topology}'),
             *node_args,
         ],
         env=dict(env),
         stderr=subprocess.PIPE,
         text=True,
     )
-    topics = [*OUTPUT_TYPES, *(t for t in COMMAND_TYPES if t in log.streams)]
+    outputs = output_types(sense_topology)
+    topics = [*outputs, *(t for t in COMMAND_TYPES if t in log.streams)]
     record = subprocess.Popen(
         [
             str(BIN / 'record'),
@@ -88,7 +94,7 @@ def record_live_run(
         text=True,
     )
     try:
-        _wait_for_publishers(record, timeout_s)
+        _wait_for_publishers(record, outputs, timeout_s)
         played = subprocess.run(
             [
                 str(BIN / 'play'),
@@ -113,10 +119,12 @@ def record_live_run(
     return LiveRun(node.returncode, node_err, record.returncode, record_err)
 
 
-def _wait_for_publishers(record: subprocess.Popen[str], timeout_s: float) -> None:
-    """Read ``record``'s lines until every output topic has a publisher."""
+def _wait_for_publishers(
+    record: subprocess.Popen[str], outputs: Iterable[str], timeout_s: float
+) -> None:
+    """Read ``record``'s lines until each of the node's ``outputs`` has a publisher."""
     wait_for_lines(
-        record, {f'record: {qualify(topic)} has a publisher' for topic in OUTPUT_TYPES}, timeout_s
+        record, {f'record: {qualify(topic)} has a publisher' for topic in outputs}, timeout_s
     )
 
 

@@ -11,15 +11,17 @@ from mems_accel import Sensor
 from mems_accel.io.bags import TYPESTORE, deserialize, serialize
 from mems_accel.io.messages import (
     COMMAND_TYPES,
+    OPTIONAL_OUTPUTS,
     OUTPUT_TYPES,
     MessageFactory,
     OutputEncoder,
     header_stamp_ns,
     input_payloads,
+    output_types,
     read_command,
     split_payloads,
 )
-from mems_accel.readout.chain import Readings
+from mems_accel.readout.chain import Readings, Readout
 from mems_accel.sensor.live import LiveSensor, Sample
 
 FACTORY = MessageFactory.for_typestore(TYPESTORE)
@@ -30,24 +32,66 @@ def reference_outputs(
 ) -> dict[str, Any]:
     """The output messages of one sample built as message objects (rosbags' classes)."""
     stamp = sample.stamp_ns
-    return {
+    messages = {
         'displacement': FACTORY.vector3_stamped(stamp, frame, sample.displacement_m),
         'capacitance': FACTORY.vector3_stamped(stamp, frame, sample.capacitance_f),
         'imu/data_raw': FACTORY.imu(stamp, frame, sample.acceleration_mps2, covariance),
     }
+    if sample.opposite_capacitance_f is not None:  # a differential device's second plate
+        messages['capacitance_opposite'] = FACTORY.vector3_stamped(
+            stamp, frame, sample.opposite_capacitance_f
+        )
+    return messages
 
 
+def test_the_second_plate_is_an_output_of_differential_devices_only() -> None:
+    # One table: capacitance_opposite exists for sense_topology differential, after plate 1.
+    assert {'capacitance_opposite'} == OPTIONAL_OUTPUTS
+    assert list(output_types('single')) == ['displacement', 'capacitance', 'imu/data_raw']
+    assert list(output_types('differential')) == [
+        'displacement',
+        'capacitance',
+        'capacitance_opposite',
+        'imu/data_raw',
+    ]
+    assert output_types('differential') == OUTPUT_TYPES
+    assert OUTPUT_TYPES['capacitance_opposite'] == 'geometry_msgs/msg/Vector3Stamped'
+    assert list(OutputEncoder('f').encode_many(np.zeros(1, np.int64), _readings(1))) == list(
+        output_types('single')
+    )
+
+
+def _readings(n: int, *, plates: int = 1) -> Readings:
+    rng = np.random.default_rng(n)
+    x, c, a, c2 = (rng.normal(size=(n, 3)) for _ in range(4))
+    return Readings(x, c, a, c2 if plates == 2 else None)
+
+
+@pytest.mark.parametrize('topology', ['single', 'differential'])
 @pytest.mark.parametrize('frame', ['imu_link', '', 'a', 'abcdefgh', 'seven77'])
-def test_bulk_and_sample_cdr_equal_the_reference_serializer(frame: str) -> None:
+def test_bulk_and_sample_cdr_equal_the_reference_serializer(frame: str, topology: str) -> None:
     rng = np.random.default_rng(1)
     stamps = np.array([1_700_000_000_123_456_789, 5, 2_000_000_000], dtype=np.int64)
-    x, c, a = (rng.normal(size=(3, 3)) for _ in range(3))
-    encoder = OutputEncoder(frame)
-    bulk = encoder.encode_many(stamps, Readings(x, c, a))
+    x, c, a, c2 = (rng.normal(size=(3, 3)) for _ in range(4))
+    two = topology == 'differential'
+    encoder = OutputEncoder(frame, sense_topology=topology)  # type: ignore[arg-type]
+    bulk = encoder.encode_many(stamps, Readings(x, c, a, c2 if two else None))
+    assert list(bulk) == list(output_types(topology))
     for i, stamp in enumerate(stamps.tolist()):
-        sample = Sample(stamp, tuple(x[i]), (0.0, 0.0, 0.0), tuple(c[i]), tuple(a[i]), (0, 0, 0))
+        sample = Sample(
+            stamp,
+            tuple(x[i]),
+            (0.0, 0.0, 0.0),
+            tuple(c[i]),
+            tuple(a[i]),
+            (0, 0, 0),
+            opposite_capacitance_f=tuple(c2[i]) if two else None,
+        )
         single = encoder.encode(sample)
-        for topic, message in reference_outputs(sample, frame).items():
+        assert list(single) == list(bulk)
+        references = reference_outputs(sample, frame)
+        assert list(references) == sorted(bulk, key=list(references).index)
+        for topic, message in references.items():
             reference = serialize(message, message.__msgtype__)
             blob, size = bulk[topic]
             assert bytes(split_payloads(blob, size)[i]) == reference, topic
@@ -88,10 +132,10 @@ def test_live_and_bulk_paths_encode_identical_bytes() -> None:
         )
     )
     bulk = encoder.encode_many(stamps, readings)
-    assert list(bulk) == list(OUTPUT_TYPES)
+    assert list(bulk) == list(output_types('single'))
     for i, sample in enumerate(samples):
         single = encoder.encode(sample)
-        assert list(single) == list(OUTPUT_TYPES)
+        assert list(single) == list(output_types('single'))
         for topic, message in reference_outputs(sample, 'imu_link', covariance).items():
             assert bytes(split_payloads(*bulk[topic])[i]) == single[topic], topic
             assert single[topic] == serialize(message, OUTPUT_TYPES[topic]), topic
@@ -99,3 +143,55 @@ def test_live_and_bulk_paths_encode_identical_bytes() -> None:
     assert tuple(imu.linear_acceleration_covariance) == covariance
     assert imu.linear_acceleration.z == samples[-1].acceleration_mps2[2]
     assert samples[-1].acceleration_mps2[2] != 0.0  # the command reached the samples
+
+
+def test_differential_live_samples_and_the_block_path_encode_identical_bytes() -> None:
+    # A differential device: the node's samples (LiveSensor, plate 2 on plain floats) and the
+    # replay's block (Readout.block on the same displacements, plate 2 in numpy) encode to the
+    # same bytes on all four topics, and plate 2 is eps0 A / (d0 + x) of the published x.
+    from mems_accel.constants import EPSILON_0_F_PER_M
+
+    axes = Sensor.from_values({'sense_topology': 'differential'}).axes
+    live = LiveSensor(axes, start_ns=1_700_000_000_000_000_000)
+    live.command('accel', live.last_sample_ns, [300.0, -200.0, 2.0], now_ns=live.last_sample_ns)
+    samples = [live.sample(live.last_sample_ns + 100_000) for _ in range(40)]
+    stamps = np.array([sample.stamp_ns for sample in samples], dtype=np.int64)
+    x = np.array([sample.displacement_m for sample in samples])
+    block = Readout(axes, rate_hz=1e4).block(stamps, x)
+    assert block.opposite_capacitance_f is not None
+    for column, axis in enumerate('xyz'):
+        model = axes[axis]
+        expected = EPSILON_0_F_PER_M * model.electrode_area_m2 / (model.rest_gap_m + x[:, column])
+        np.testing.assert_allclose(block.opposite_capacitance_f[:, column], expected, rtol=1e-15)
+        # the two plates: 1/C1 + 1/C2 = 2 d0 / (eps0 A), (C1 - C2) / (C1 + C2) = x / d0
+        c1, c2 = block.capacitance_f[:, column], block.opposite_capacitance_f[:, column]
+        gap_area = 2.0 * model.rest_gap_m / (EPSILON_0_F_PER_M * model.electrode_area_m2)
+        np.testing.assert_allclose(1.0 / c1 + 1.0 / c2, gap_area, rtol=1e-14)
+        np.testing.assert_allclose((c1 - c2) / (c1 + c2), x[:, column] / model.rest_gap_m)
+    assert np.all(np.abs(x).max(axis=0) > 1e-8)  # every axis moved: the plates differ
+    assert np.all(np.abs(x) < 0.5 * axes['z'].stop_m)  # off the stops
+    encoder = OutputEncoder('imu_link', sense_topology='differential')
+    bulk = encoder.encode_many(stamps, block)
+    assert list(bulk) == list(output_types('differential'))
+    for i, sample in enumerate(samples):
+        single = encoder.encode(sample)
+        assert list(single) == list(bulk)
+        for topic, message in reference_outputs(sample, 'imu_link').items():
+            assert bytes(split_payloads(*bulk[topic])[i]) == single[topic], topic
+            assert single[topic] == serialize(message, OUTPUT_TYPES[topic]), topic
+    plate2 = deserialize(single['capacitance_opposite'], OUTPUT_TYPES['capacitance_opposite'])
+    assert plate2.header.frame_id == 'imu_link'
+    assert header_stamp_ns(single['capacitance_opposite']) == samples[-1].stamp_ns
+    assert plate2.vector.x == block.opposite_capacitance_f[-1, 0]
+
+
+def test_a_single_sided_sample_has_no_second_plate() -> None:
+    live = LiveSensor(Sensor().axes, start_ns=1_000)
+    sample = live.sample(2_000)
+    assert sample.opposite_capacitance_f is None
+    assert 'capacitance_opposite' not in OutputEncoder('f').encode(sample)
+    x = np.zeros((2, 3))
+    assert (
+        Readout(Sensor().axes, rate_hz=1e3).block(np.array([0, 1]), x).opposite_capacitance_f
+        is None
+    )

@@ -17,6 +17,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from ..config.params import SenseTopology
 from ..errors import CommandError
 from ..motion.dynamics import NS_PER_S
 from ..readout.chain import Readings
@@ -36,19 +37,30 @@ class OutputTopic:
     ``before``, the three values (x, y, z) of the sample's attribute ``field`` (of
     :class:`~mems_accel.sensor.live.Sample` and of
     :class:`~mems_accel.readout.chain.Readings` alike), then, with ``covariance``, the nine
-    of the readout's covariance.
+    of the readout's covariance. ``topology``: the one ``sense_topology`` whose devices have
+    this output (``'differential'``: the second plate), None for every device.
     """
 
     msgtype: str
     field: str
     before: tuple[float, ...] = ()
     covariance: bool = False
+    topology: SenseTopology | None = None
+
+    def exists_for(self, sense_topology: str) -> bool:
+        """Whether a device of this ``sense_topology`` publishes the output."""
+        return self.topology is None or self.topology == sense_topology
 
 
 #: The output topics (relative names), in publication order: the one place a topic is added.
 OUTPUTS: Final = {
     'displacement': OutputTopic('geometry_msgs/msg/Vector3Stamped', 'displacement_m'),
+    # plate 1 (the electrode x > 0 approaches): C1 = eps0 A / (d0 - x)
     'capacitance': OutputTopic('geometry_msgs/msg/Vector3Stamped', 'capacitance_f'),
+    # plate 2 of a differential device (the electrode x > 0 leaves): C2 = eps0 A / (d0 + x)
+    'capacitance_opposite': OutputTopic(
+        'geometry_msgs/msg/Vector3Stamped', 'opposite_capacitance_f', topology='differential'
+    ),
     # REP 145 raw IMU: identity orientation and zero angular velocity, both not provided.
     'imu/data_raw': OutputTopic(
         'sensor_msgs/msg/Imu',
@@ -57,8 +69,25 @@ OUTPUTS: Final = {
         covariance=True,
     ),
 }
-#: Topic (relative name) -> message type, for every publication and subscription.
+#: Topic (relative name) -> message type of every output any device has (the node of one
+#: device publishes :func:`output_types` of its topology), for subscriptions and bag checks.
 OUTPUT_TYPES: Final = {topic: output.msgtype for topic, output in OUTPUTS.items()}
+#: The outputs only some devices have (``capacitance_opposite``: differential only).
+OPTIONAL_OUTPUTS: Final = frozenset(
+    topic for topic, output in OUTPUTS.items() if output.topology is not None
+)
+
+
+def output_types(sense_topology: str) -> dict[str, str]:
+    """Topic (relative name) -> message type of the outputs a device of ``sense_topology``
+    publishes, in publication order (:data:`OUTPUTS`)."""
+    return {
+        topic: output.msgtype
+        for topic, output in OUTPUTS.items()
+        if output.exists_for(sense_topology)
+    }
+
+
 #: The input topics (relative names). ``imu_truth`` is a simulator's ideal Imu: its
 #: ``linear_acceleration`` is the specific force of the sensor frame, the same quantity as
 #: ``accel_cmd``'s ``accel.linear``, and feeds the same input (the two interleave by stamp).
@@ -335,7 +364,7 @@ def header_stamp_ns(data: bytes | memoryview) -> int:
 
 
 class OutputEncoder:
-    """CDR of the output topics (:data:`OUTPUTS`) for one frame_id and covariance.
+    """CDR of the output topics (:data:`OUTPUTS`) of one device, frame_id and covariance.
 
     One sample at a time with ``struct`` (:meth:`encode`: the live node's hot path, bytes
     published without building message objects) or many at once as a numpy record array
@@ -349,10 +378,20 @@ class OutputEncoder:
         The header's frame.
     covariance
         ``linear_acceleration_covariance`` of the IMU message (row-major 3x3) [(m/s^2)^2].
+    sense_topology
+        The device's: the topics are :func:`output_types` of it (``differential`` adds
+        ``capacitance_opposite``, from the samples' and readings' ``opposite_capacitance_f``).
     """
 
-    def __init__(self, frame_id: str, covariance: Sequence[float] = (0.0,) * 9) -> None:
+    def __init__(
+        self,
+        frame_id: str,
+        covariance: Sequence[float] = (0.0,) * 9,
+        *,
+        sense_topology: SenseTopology = 'single',
+    ) -> None:
         self.frame_id = frame_id
+        self.sense_topology = sense_topology
         cov = tuple(float(value) for value in covariance)
         name = frame_id.encode() + b'\x00'
         padding = _data_offset(frame_id) - 16 - len(name)
@@ -361,6 +400,7 @@ class OutputEncoder:
         self._layout = {
             topic: (output.field, output.before, cov if output.covariance else ())
             for topic, output in OUTPUTS.items()
+            if output.exists_for(sense_topology)
         }
         self._packed = [
             (topic, field, _pack(before), _pack(after))

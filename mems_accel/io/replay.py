@@ -19,7 +19,7 @@ from typing import Final
 
 import numpy as np
 
-from ..config.params import NodeSettings, SensorParams
+from ..config.params import NodeSettings, SenseTopology, SensorParams
 from ..constants import AXES
 from ..errors import MemsAccelError, ParameterError
 from ..motion.dynamics import NS_PER_S
@@ -48,8 +48,8 @@ from .messages import (
     ACCELERATION_TOPICS,
     COMMAND_TYPES,
     MAX_STAMP_NS,
-    OUTPUT_TYPES,
     OutputEncoder,
+    output_types,
     read_command,
 )
 from .scenarios import Scenario
@@ -375,8 +375,9 @@ def replay(
         compiled=compiled,
         compression=compression,
     ) as bag:
-        name = {t: qualify(t, namespace) for t in (*OUTPUT_TYPES, *log.streams)}
-        for topic, kind in {**OUTPUT_TYPES, **{t: COMMAND_TYPES[t] for t in log.streams}}.items():
+        outputs = output_types(params.sense_topology)  # capacitance_opposite: differential
+        name = {t: qualify(t, namespace) for t in (*outputs, *log.streams)}
+        for topic, kind in {**outputs, **{t: COMMAND_TYPES[t] for t in log.streams}}.items():
             bag.add_topic(name[topic], kind)
         done = 0
         chunks = (
@@ -390,7 +391,15 @@ def replay(
                 bag.write(name[topic], stamp, data)
                 next_command += 1
             if loop is None:
-                _write_outputs(bag, readout, prepared, chunk, settings.frame_id, name)
+                _write_outputs(
+                    bag,
+                    readout,
+                    prepared,
+                    chunk,
+                    settings.frame_id,
+                    name,
+                    sense_topology=params.sense_topology,
+                )
             else:
                 _write_loop_outputs(bag, loop, chunk, settings.frame_id, name)
             done += chunk.size
@@ -443,9 +452,12 @@ def _write_outputs(
     stamps: IntArray,
     frame_id: str,
     name: dict[str, str],
+    *,
+    sense_topology: SenseTopology,
 ) -> None:
     out = evaluate(readout, prepared, stamps)
-    payloads = OutputEncoder(frame_id, readout.covariance).encode_many(stamps, out)
+    encoder = OutputEncoder(frame_id, readout.covariance, sense_topology=sense_topology)
+    payloads = encoder.encode_many(stamps, out)
     for topic, (blob, size) in payloads.items():
         bag.write_block(name[topic], stamps, blob, size)
 
@@ -478,9 +490,11 @@ def _write_loop_outputs(
     frame_id: str,
     name: dict[str, str],
 ) -> None:
-    """One chunk of the force-feedback loop's outputs (covariance unknown: zeros)."""
+    """One chunk of the force-feedback loop's outputs (covariance unknown: zeros); the loop
+    runs on two plates (``sense_topology: differential``), both published."""
     out, _ = loop.block(stamps)
-    payloads = OutputEncoder(frame_id, (0.0,) * 9).encode_many(stamps, out)
+    encoder = OutputEncoder(frame_id, (0.0,) * 9, sense_topology='differential')
+    payloads = encoder.encode_many(stamps, out)
     for topic, (blob, size) in payloads.items():
         bag.write_block(name[topic], stamps, blob, size)
 

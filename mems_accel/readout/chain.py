@@ -4,7 +4,8 @@ Per axis and output stamp:
 
 1. ``x = x_mech + x_brownian`` (:mod:`mems_accel.readout.noise`), kept within the stops; on a
    stop the mass is pinned and the noise does not move it;
-2. ``C = eps0 A / (d0 - x)``;
+2. ``C = eps0 A / (d0 - x)`` (plate 1) and, with two electrodes (``sense_topology:
+   differential``), ``C2 = eps0 A / (d0 + x)`` (plate 2, :func:`opposite_capacitance_f`);
 3. the front end (:mod:`mems_accel.readout.filters`): ``y = x`` at the sampling instant (the
    paper's order-zero divider), or ``x`` through a low-pass filter or averaged over the period; the
    mechanical part comes exactly from the trajectory walker, the noise part from the joint
@@ -28,6 +29,7 @@ publish the same numbers.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -163,11 +165,35 @@ class ReadoutSettings:
 
 @dataclass(frozen=True)
 class Readings:
-    """Published values per stamp and axis (columns x, y, z)."""
+    """Published values per stamp and axis (columns x, y, z).
+
+    ``capacitance_f`` is plate 1's, ``eps0 A / (d0 - x)``; ``opposite_capacitance_f`` plate
+    2's, ``eps0 A / (d0 + x)``, of a differential device (None single-sided: no second plate).
+    """
 
     displacement_m: FloatArray
     capacitance_f: FloatArray
     acceleration_mps2: FloatArray
+    opposite_capacitance_f: FloatArray | None = None
+
+
+def opposite_capacitance_f(
+    models: Sequence[AxisModel], displacement_m: FloatArray
+) -> FloatArray | None:
+    """Plate 2 of each axis, ``C2 = eps0 A / (d0 + x)`` [F] (rows: stamps, columns: axes).
+
+    :meth:`~mems_accel.device.model.AxisModel.opposite_capacitance_f` per column, the one
+    computation of the block paths (:meth:`Readout.block`, the force-feedback loop's
+    readings); :meth:`Readout.opposite_sample` is its live twin. None when the axes are
+    single-sided (every axis has the parameters' one ``sense_topology``).
+    """
+    if not all(model.differential for model in models):
+        return None
+    x = np.asarray(displacement_m, dtype=np.float64)
+    c = np.empty_like(x)
+    for i, model in enumerate(models):
+        c[:, i] = model.opposite_capacitance_f(x[:, i])
+    return c
 
 
 class Readout:
@@ -284,6 +310,20 @@ class Readout:
         a0, a1, a2 = self._electronics(stamps, np.array([raw], dtype=np.float64))[0].tolist()
         return (x[0], x[1], x[2]), (c[0], c[1], c[2]), (a0, a1, a2)
 
+    def opposite_sample(self, displacement_m: Triple) -> Triple | None:
+        """Plate 2's capacitance [F] at the displacement :meth:`sample` returned (live path).
+
+        :func:`opposite_capacitance_f` on plain floats (the same operations, so the same
+        bits); None for single-sided axes.
+        """
+        if not all(model.differential for model in self._models):
+            return None
+        c0, c1, c2 = (
+            model.opposite_capacitance_f(value)
+            for model, value in zip(self._models, displacement_m, strict=True)
+        )
+        return c0, c1, c2
+
     def block(
         self,
         stamps_ns: IntArray,
@@ -305,7 +345,8 @@ class Readout:
         for i, model in enumerate(self._models):
             c[:, i] = model.capacitance_f(x[:, i])
             a[:, i] = model.reading_mps2(y[:, i])
-        return Readings(x, c, self._electronics(np.asarray(stamps_ns, dtype=np.int64), a))
+        reading = self._electronics(np.asarray(stamps_ns, dtype=np.int64), a)
+        return Readings(x, c, reading, opposite_capacitance_f(self._models, x))
 
     def _electronics(self, stamps_ns: IntArray, reading_mps2: FloatArray) -> FloatArray:
         """Biases, white noise and the ADC of calibrated readings (rows: stamps, columns: axes).

@@ -48,7 +48,7 @@ from ..motion.dynamics import NS_PER_S, FloatArray, Oscillator, discretize
 from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import period_ns
 from ..motion.simulate import evaluate, segment_states
-from .chain import Readings
+from .chain import Readings, opposite_capacitance_f
 
 #: Child seeds of ``noise_seed`` for the loop's force noise: ``spawn_key=(SEED_KEY, axis)``,
 #: apart from the readout's own children so their streams keep their numbers.
@@ -372,9 +372,8 @@ class ForceFeedback:
     """The three axes in force feedback (:class:`AxisLoop` each), as the readout's readings.
 
     :meth:`block` is :meth:`mems_accel.readout.chain.Readout.block` for this mode: the
-    displacement at the last loop edge at or before each stamp, plate 1's capacitance
-    ``eps0 A / (d0 - x)`` (plate 2 follows, ``1/C1 + 1/C2 = 2 d0 / (eps0 A)``) and the
-    decimated reading; chunks in time order continue the loop.
+    displacement at the last loop edge at or before each stamp, the two plates' capacitances
+    ``eps0 A / (d0 -+ x)`` and the decimated reading; chunks in time order continue the loop.
     """
 
     def __init__(
@@ -417,7 +416,8 @@ class ForceFeedback:
         for column, loop in enumerate(self.loops.values()):
             x[:, column], v[:, column], a[:, column] = loop.advance(stamps_ns)
             c[:, column] = loop.model.capacitance_f(x[:, column])
-        return Readings(x, c, a), v
+        models = [loop.model for loop in self.loops.values()]
+        return Readings(x, c, a, opposite_capacitance_f(models, x)), v
 
 
 @dataclass(frozen=True)

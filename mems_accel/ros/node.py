@@ -2,7 +2,8 @@
 
 Subscribes ``accel_cmd`` (AccelStamped), ``force_cmd`` (WrenchStamped) and ``imu_truth``
 (sensor_msgs/Imu: a simulator's ideal IMU, the same input as ``accel_cmd``); publishes
-``displacement``, ``capacitance`` and ``imu/data_raw`` on a grid of stamps at
+``displacement``, ``capacitance`` (plate 1), with ``sense_topology: differential``
+``capacitance_opposite`` (plate 2), and ``imu/data_raw`` on a grid of stamps at
 ``output_rate_hz`` of the node's clock (ROS time, or /clock with ``use_sim_time``), or with
 ``output_mode: on_input`` at the stamp of every input taken, and ``/diagnostics`` at about
 1 Hz. Acceleration inputs are rotated into the sensor axes by ``mount_rpy_rad``. The physics
@@ -50,11 +51,11 @@ from ..io.messages import (
     ACCELERATION_TOPICS,
     COMMAND_TYPES,
     DIAGNOSTICS_TOPIC,
-    OUTPUT_TYPES,
     Command,
     MessageFactory,
     OutputEncoder,
     diagnostic_array,
+    output_types,
     read_command,
 )
 from ..motion.mounting import vector_to_sensor_axes
@@ -135,7 +136,7 @@ class SensorNode(Node):
                 'readout_mode', 'force_feedback runs offline only (Sensor.simulate, replay)'
             )
         self._factory = MessageFactory.for_rclpy()
-        self._encoder = OutputEncoder(self._settings.frame_id)
+        self._encoder = self._output_encoder(self._settings.frame_id)
         self._live: LiveSensor | None = None
         #: Worst electrostatic linearization error seen since the last report, per axis.
         self._worst_linearization = dict.fromkeys(self._axes, 0.0)
@@ -155,7 +156,8 @@ class SensorNode(Node):
         self._sim_time = self._ros_time_active()
         self._outputs = {
             topic: self.create_publisher(self._factory.type(kind), topic, SENSOR_QOS)
-            for topic, kind in OUTPUT_TYPES.items()
+            # sense_topology is read-only: the set of output topics is fixed at start
+            for topic, kind in output_types(self._params.sense_topology).items()
         }
         self._diagnostics = self.create_publisher(
             self._factory.type('diagnostic_msgs/msg/DiagnosticArray'),
@@ -198,6 +200,12 @@ class SensorNode(Node):
         )
 
     # -- parameters -------------------------------------------------------------------------
+
+    def _output_encoder(
+        self, frame_id: str, covariance: Sequence[float] = (0.0,) * 9
+    ) -> OutputEncoder:
+        """The encoder of this device's output topics (:func:`output_types`)."""
+        return OutputEncoder(frame_id, covariance, sense_topology=self._params.sense_topology)
 
     def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Value]:
         values: dict[str, Value] = {name: self.get_parameter(name).value for name in PARAMETERS}
@@ -248,7 +256,9 @@ class SensorNode(Node):
                 self._live.reconfigure(
                     self._axes, params.input_hold, rate_hz=settings.output_rate_hz
                 )
-                self._encoder = OutputEncoder(settings.frame_id, self._live.readout.covariance)
+                self._encoder = self._output_encoder(
+                    settings.frame_id, self._live.readout.covariance
+                )
         if settings.output_rate_hz != self._settings.output_rate_hz:
             self._settings = settings
             self.destroy_timer(self._tick_timer)
@@ -314,7 +324,7 @@ class SensorNode(Node):
                 max_command_latency_ns=seconds_to_ns(self._settings.max_command_latency_s),
                 readout=readout,
             )
-            self._encoder = OutputEncoder(self._settings.frame_id, readout.covariance)
+            self._encoder = self._output_encoder(self._settings.frame_id, readout.covariance)
             self._next_ns = first_sample_ns(now, self._period_ns())
             self._pending.clear()
         return live

@@ -24,7 +24,13 @@ from ..cli.common import EXIT_USAGE, ArgumentParser
 from ..config.params import NODE_NAME, PARAMETERS, Value
 from ..errors import MemsAccelError
 from ..io.bags import CUSTOM_PARAMETERS, BagError, BagWriter
-from ..io.messages import COMMAND_TYPES, OUTPUT_TYPES, MessageFactory, header_stamp_ns
+from ..io.messages import (
+    COMMAND_TYPES,
+    OPTIONAL_OUTPUTS,
+    OUTPUT_TYPES,
+    MessageFactory,
+    header_stamp_ns,
+)
 from ..names import qualify
 from .qos import TOOL_QOS
 from .shutdown import StopSignals
@@ -55,7 +61,8 @@ def _parser() -> ArgumentParser:
         metavar='TOPIC',
         default=[*OUTPUT_TYPES, *COMMAND_TYPES],
         help="topics to record, relative names resolved in record's namespace (default: the "
-        "node's outputs and commands)",
+        "node's outputs and commands; capacitance_opposite, which only a differential node "
+        'publishes, goes into the bag once a message of it comes)',
     )
     parser.add_argument(
         '--duration', type=float, metavar='S', help='stop after S seconds of wall time'
@@ -155,7 +162,13 @@ class _ParameterRequest:
 
 
 class _Recorder:
-    """Subscriptions that write into one bag, with the counts the exit code depends on."""
+    """Subscriptions that write into one bag, with the counts the exit code depends on.
+
+    The outputs only some devices have (:data:`~mems_accel.io.messages.OPTIONAL_OUTPUTS`:
+    ``capacitance_opposite``) are subscribed to like the others but enter the bag with their
+    first message, wait for ``--until-ns`` only once they have a publisher and are not
+    warned about when none came: a single-sided node leaves no trace of them.
+    """
 
     def __init__(
         self, node: Node, bag: BagWriter, types: dict[str, str], until_ns: int | None
@@ -169,12 +182,18 @@ class _Recorder:
         self.counts: dict[str, int] = {}
         self.bad_stamps = 0
         self.subscriptions: dict[str, Any] = {}
+        #: Resolved topics of the optional outputs, and those of them not in the bag yet.
+        self.optional = {node.resolve_topic_name(name) for name in OPTIONAL_OUTPUTS}
+        self._undeclared: dict[str, str] = {}
         for given, kind in types.items():
             topic = node.resolve_topic_name(given)  # as stored: remapped, fully qualified
             subscription = node.create_subscription(
                 factory.type(kind), topic, self._store_for(kind, topic), TOOL_QOS, raw=True
             )
-            bag.add_topic(topic, kind)
+            if topic in self.optional:
+                self._undeclared[topic] = kind
+            else:
+                bag.add_topic(topic, kind)
             self.subscriptions[topic] = subscription
             self.counts[topic] = 0
         outputs = {node.resolve_topic_name(name) for name in OUTPUT_TYPES}
@@ -191,6 +210,8 @@ class _Recorder:
                 stamp = max(0, self.node.get_clock().now().nanoseconds)
             if self.until_ns is not None and stamp > self.until_ns:
                 return
+            if topic in self._undeclared:  # an optional output's first message
+                self.bag.add_topic(topic, self._undeclared.pop(topic))
             self.bag.write(topic, stamp, data)
             self.counts[topic] += 1
             self.latest[topic] = max(self.latest.get(topic, stamp), stamp)
@@ -214,7 +235,8 @@ class _Recorder:
     def reached_end(self) -> bool:
         if self.until_ns is None:
             return False
-        return all(self.latest.get(topic, -1) >= self.until_ns for topic in self.gating)
+        gates = [t for t in self.gating if t not in self.optional or t in self.matched]
+        return bool(gates) and all(self.latest.get(t, -1) >= self.until_ns for t in gates)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -340,7 +362,7 @@ def _finish(args: Any, bag: BagWriter | None, recorder: _Recorder | None, missin
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_FAILED
     for topic in recorder.subscriptions:
-        if topic not in recorder.matched:
+        if topic not in recorder.matched and topic not in recorder.optional:
             print(f'{PROG}: warning: {topic} never had a publisher', file=sys.stderr)
     if recorder.bad_stamps:
         print(
@@ -348,7 +370,11 @@ def _finish(args: Any, bag: BagWriter | None, recorder: _Recorder | None, missin
             'stored at their receive time',
             file=sys.stderr,
         )
-    counts = ', '.join(f'{topic} {count}' for topic, count in recorder.counts.items())
+    counts = ', '.join(
+        f'{topic} {count}'
+        for topic, count in recorder.counts.items()
+        if count or topic not in recorder.optional  # an optional output that never came: none
+    )
     print(f'{PROG}: wrote {args.out}: {counts}', flush=True)
     if missing:
         print(f'{PROG}: error: the bag has no node parameters: {missing}', file=sys.stderr)

@@ -47,6 +47,8 @@ class Sample:
     capacitance_f: tuple[float, float, float]
     acceleration_mps2: tuple[float, float, float]
     at_stop: tuple[int, int, int]
+    #: Plate 2, ``eps0 A / (d0 + x)`` [F], of a differential device (None: single-sided).
+    opposite_capacitance_f: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -343,6 +345,7 @@ class LiveSensor:
             capacitance,
             reading,
             (stop[0], stop[1], stop[2]),
+            opposite_capacitance_f=self.readout.opposite_sample(displacement),
         )
 
     # -- internals --------------------------------------------------------------------------

@@ -54,7 +54,7 @@ class SimulationResult:
     velocity_m_per_s
         Proof-mass velocity [m/s].
     capacitance_f
-        Sense capacitance ``eps0 A / (d0 - x)`` [F].
+        Sense capacitance of plate 1 (the electrode x > 0 approaches), ``eps0 A / (d0 - x)`` [F].
     acceleration_mps2
         The statically calibrated reading ``(k / m) x`` [m/s^2] (the Imu value).
     contacts
@@ -62,6 +62,9 @@ class SimulationResult:
     overloads
         Per axis, outputs of the force-feedback loop on its end code (beyond ``+-F_fb / m``;
         empty in open loop, where the ADC's clip is the readout's ``clipped``).
+    opposite_capacitance_f
+        The second plate of a differential device, ``eps0 A / (d0 + x)`` [F]; None
+        single-sided.
     """
 
     stamps_ns: IntArray
@@ -71,6 +74,7 @@ class SimulationResult:
     acceleration_mps2: FloatArray
     contacts: dict[str, tuple[ContactEvent, ...]]
     overloads: dict[str, int] = field(default_factory=dict)
+    opposite_capacitance_f: FloatArray | None = None
 
 
 class Sensor:
@@ -212,6 +216,7 @@ class Sensor:
             capacitance_f=readings.capacitance_f,
             acceleration_mps2=readings.acceleration_mps2,
             contacts={axis: prepared[axis].contacts for axis in AXES},
+            opposite_capacitance_f=readings.opposite_capacitance_f,
         )
 
     def _force_feedback(
@@ -221,7 +226,8 @@ class Sensor:
 
         Displacement and velocity are those at the last loop edge at or before each stamp
         (the stamps of an output rate that divides the loop rate are edges); capacitance is
-        plate 1's, ``eps0 A / (d0 - x)`` (plate 2 follows, ``1/C1 + 1/C2 = 2 d0 / (eps0 A)``).
+        plate 1's, ``eps0 A / (d0 - x)``, and ``opposite_capacitance_f`` plate 2's,
+        ``eps0 A / (d0 + x)``.
         """
         if stamps.size and int(stamps.min()) < start_ns:
             raise CommandError('output stamps must not precede start_ns')
@@ -241,6 +247,7 @@ class Sensor:
             acceleration_mps2=readings.acceleration_mps2,
             contacts={axis: () for axis in AXES},
             overloads=loop.overloads,
+            opposite_capacitance_f=readings.opposite_capacitance_f,
         )
 
 
