@@ -209,3 +209,75 @@ def test_json_alone_on_stdout(tmp_path: Path, capfd: pytest.CaptureFixture[str])
     assert json.loads(done.stdout)['axes']['x']['input'] == 'step'  # nothing but the JSON
     assert 'report.md' in done.stderr
     assert (tmp_path / 'report' / 'report.json').is_file()
+
+
+#: The outputs of a differential device, in publication order.
+TOPICS_TWO_PLATES = ('displacement', 'capacitance', 'capacitance_opposite', 'imu/data_raw')
+
+
+@pytest.mark.parametrize('mode', ['open_loop', 'force_feedback'])
+def test_a_differential_replay_writes_the_second_plate(
+    tmp_path: Path, mode: str, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """sense_topology differential: /capacitance_opposite (namespaced under the node's
+    namespace) carries C2 = eps0 A / (d0 + x) of the written displacement, on the same
+    stamps and frame; analyze checks 1/C1 + 1/C2 = 2 d0 / (eps0 A)."""
+    from test_bags import outputs
+
+    from mems_accel import Sensor
+    from mems_accel.constants import EPSILON_0_F_PER_M
+
+    spaced = rosbag2_bag(
+        tmp_path / 'spaced',
+        {'/ns/accel_cmd': (COMMAND_TYPES['accel_cmd'], step_commands())},
+    )
+    flags = ['--set', 'sense_topology=differential', '--set', f'readout_mode={mode}']
+    for where, ns in (('root', '/'), ('ns', '/ns')):
+        source = tmp_path / 'root_in' if ns == '/' else spaced
+        if ns == '/':
+            rosbag2_bag(source, {'/accel_cmd': (COMMAND_TYPES['accel_cmd'], step_commands())})
+        out = tmp_path / where
+        call_ok(capfd, 'replay', source, '--out', out, '--namespace', ns, *flags)
+        prefix = '' if ns == '/' else ns
+        with BagReader(out) as reader:
+            assert set(reader.topics) == {
+                f'{prefix}/{topic}' for topic in (*TOPICS_TWO_PLATES, 'accel_cmd')
+            }
+            assert reader.topics[f'{prefix}/capacitance_opposite'] == (
+                'geometry_msgs/msg/Vector3Stamped'
+            )
+            frames = {m.header.frame_id for _, _, m in reader.messages([f'{prefix}/capacitance'])}
+            frames |= {
+                m.header.frame_id
+                for _, _, m in reader.messages([f'{prefix}/capacitance_opposite'])
+            }
+            assert frames == {'imu_link'}
+        stamps, x = outputs(out, f'{prefix}/displacement')
+        c1_stamps, c1 = outputs(out, f'{prefix}/capacitance')
+        c2_stamps, c2 = outputs(out, f'{prefix}/capacitance_opposite')
+        assert stamps.size > 30
+        np.testing.assert_array_equal(c2_stamps, stamps)  # one stamp per sample on every topic
+        np.testing.assert_array_equal(c1_stamps, stamps)
+        axes = Sensor.from_values({'sense_topology': 'differential'}).axes
+        for column, axis in enumerate('xyz'):
+            model = axes[axis]
+            area, gap = model.electrode_area_m2, model.rest_gap_m
+            expected = EPSILON_0_F_PER_M * area / (gap + x[:, column])
+            np.testing.assert_allclose(c2[:, column], expected, rtol=1e-14, atol=0.0)
+            np.testing.assert_allclose(
+                c1[:, column], EPSILON_0_F_PER_M * area / (gap - x[:, column]), rtol=1e-14
+            )
+        assert np.max(np.abs(x[:, 0])) > 1e-10  # the step moved x: the plates differ
+        assert np.max(np.abs(c1[:, 0] - c2[:, 0])) > 1e-6 * c1[0, 0]
+        report = json.loads(call_ok(capfd, 'analyze', out, '--namespace', ns, '--json'))
+        for axis in 'xyz':
+            assert report['axes'][axis]['plate_sum_rel_error'] < 1e-14
+    # single-sided: no second plate, and analyze reports no plate check
+    call_ok(capfd, 'replay', spaced, '--out', tmp_path / 'single', '--namespace', 'ns')
+    with BagReader(tmp_path / 'single') as reader:
+        assert '/ns/capacitance_opposite' not in reader.topics
+        assert '/ns/capacitance' in reader.topics
+    report = json.loads(
+        call_ok(capfd, 'analyze', tmp_path / 'single', '--namespace', 'ns', '--json')
+    )
+    assert 'plate_sum_rel_error' not in report['axes']['x']

@@ -11,7 +11,7 @@ data (too short, no oscillation) are None, never invented; ``partial`` lists why
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Final, Literal
 
@@ -19,7 +19,7 @@ import numpy as np
 from scipy.signal import welch
 
 from ..config.params import PARAMETERS, NodeSettings, SensorParams
-from ..constants import AXES
+from ..constants import AXES, EPSILON_0_F_PER_M
 from ..errors import MemsAccelError
 from ..finite import with_note
 from ..io.bags import CUSTOM_PARAMETERS, CUSTOM_REPLAY, BagError, BagReader
@@ -55,6 +55,9 @@ class Run:
     contacts: dict[str, int] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     contact_events: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    #: A differential device's two plates at the stamps both topics have: (C1, C2) [F], rows
+    #: stamps, columns axes (``capacitance``, ``capacitance_opposite``); None without plate 2.
+    plates: tuple[FloatArray, FloatArray] | None = None
 
 
 def load_run(
@@ -95,6 +98,11 @@ def load_run(
             if 'imu/data_raw' in found
             else (np.zeros(0, np.int64), np.zeros((0, 3)))
         )
+        plates = (  # the second plate is optional: differential devices only
+            _plates(reader, found['capacitance'], found['capacitance_opposite'])
+            if 'capacitance' in found and 'capacitance_opposite' in found
+            else None
+        )
         log = (
             commands_of(reader, namespace=namespace)
             if reader.match(COMMAND_TYPES, namespace=namespace)
@@ -113,7 +121,7 @@ def load_run(
         differ = sorted(name for name, value in stored.items() if given.get(name) != value)
         if differ:
             notes.append("parameters differ from the bag's: " + ', '.join(differ))
-    return make_run(
+    run = make_run(
         path,
         Sensor(params),
         stamps,
@@ -128,6 +136,15 @@ def load_run(
         contact_events=events,
         notes=tuple(notes),
     )
+    return run if plates is None else replace(run, plates=plates)
+
+
+def _plates(reader: BagReader, first: str, second: str) -> tuple[FloatArray, FloatArray]:
+    """Plate 1's and plate 2's capacitances [F] at the stamps both topics have."""
+    stamps1, c1 = _vectors(reader, first, 'vector')
+    stamps2, c2 = _vectors(reader, second, 'vector')
+    _, at1, at2 = np.intersect1d(stamps1, stamps2, assume_unique=True, return_indices=True)
+    return c1[at1], c2[at2]
 
 
 def make_run(
@@ -385,6 +402,24 @@ def _impacts(run: Run, axis: str) -> dict[str, Any]:
     }
 
 
+def _plate_consistency(run: Run, column: int) -> dict[str, Value]:
+    """A differential run's two plates against each other (no key without plate 2).
+
+    ``C1 = eps0 A / (d0 - x)`` and ``C2 = eps0 A / (d0 + x)`` give exactly
+    ``1/C1 + 1/C2 = 2 d0 / (eps0 A)``: ``plate_sum_rel_error`` is the largest relative
+    departure from it over the samples (rounding, ~1e-16, for a consistent bag; None without
+    common samples).
+    """
+    if run.plates is None:
+        return {}
+    model = run.sensor.axes[AXES[column]]
+    c1, c2 = run.plates[0][:, column], run.plates[1][:, column]
+    if not c1.size:
+        return {'plate_sum_rel_error': None}
+    exact = 2.0 * model.rest_gap_m / (EPSILON_0_F_PER_M * model.electrode_area_m2)
+    return {'plate_sum_rel_error': float(np.max(np.abs((1.0 / c1 + 1.0 / c2) / exact - 1.0)))}
+
+
 def analyze_axis(run: Run, column: int) -> dict[str, Value]:
     """The measurements of one axis; keys carry units, None where not measurable."""
     axis = AXES[column]
@@ -400,6 +435,7 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
         'damping_ratio': osc.damping_ratio,
         'contacts': run.contacts.get(axis, int(np.count_nonzero(np.abs(x) >= model.stop_m))),
         **_impacts(run, axis),
+        **_plate_consistency(run, column),
     }
     partial: list[str] = list(run.notes)
     if given.kind in ('none', 'other', 'sine') or given.onset_ns is None:
