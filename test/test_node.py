@@ -481,3 +481,78 @@ def test_diagnostic_array_prefixes_the_node() -> None:
     assert array.status[0].level == b'\x01' and array.status[0].message == 'proof mass on a stop'
     assert [(kv.key, kv.value) for kv in array.status[0].values] == [('contacts', '3')]
     assert (array.header.stamp.sec, array.header.stamp.nanosec) == (5, 7)
+
+
+def test_only_a_differential_node_publishes_the_second_plate(domain: int) -> None:
+    # Two nodes on one domain: /two differential, /one single-sided. Only /two has
+    # capacitance_opposite: C2 = eps0 A / (d0 + x) of its own displacement, sample by sample
+    # (same header stamp and frame_id); /one has no such publisher at all.
+    two = ['-r', '__ns:=/two', '-p', 'sense_topology:=differential', '-p', 'frame_id:=plates']
+    nodes = [NodeProcess(domain, [*two, *WIDE]), NodeProcess(domain, ['-r', '__ns:=/one'])]
+    model = Sensor.from_values({'sense_topology': 'differential'}).axes
+    try:
+        with graph(domain) as probe:
+            got: dict[str, list[Vector3Stamped]] = {
+                'displacement': [],
+                'capacitance': [],
+                'capacitance_opposite': [],
+            }
+            for topic, messages in got.items():
+                probe.node.create_subscription(
+                    Vector3Stamped, f'/two/{topic}', messages.append, 1000
+                )
+            accel = probe.node.create_publisher(AccelStamped, '/two/accel_cmd', 100)
+            assert probe.spin_until(
+                lambda: (
+                    len(got['capacitance_opposite']) > 20
+                    and accel.get_subscription_count() > 0
+                    and probe.node.count_publishers('/one/capacitance') == 1
+                ),
+                timeout=60.0,
+            ), [node.stop()[2][-2000:] for node in nodes]
+            message = AccelStamped()
+            message.header.stamp = probe.node.get_clock().now().to_msg()
+            message.accel.linear.x, message.accel.linear.y, message.accel.linear.z = (
+                300.0,
+                -200.0,
+                50.0,
+            )
+            accel.publish(message)
+
+            def moved() -> int:
+                return sum(1 for m in got['displacement'] if abs(m.vector.x) > 1e-9)
+
+            assert probe.spin_until(lambda: moved() > 100, timeout=60.0)
+            assert probe.node.count_publishers('/two/capacitance_opposite') == 1
+            assert probe.node.count_publishers('/one/capacitance_opposite') == 0
+            names = dict(probe.node.get_topic_names_and_types())
+            assert names['/two/capacitance_opposite'] == ['geometry_msgs/msg/Vector3Stamped']
+            assert '/one/capacitance_opposite' not in names
+        series = {topic: _series_of(messages) for topic, messages in got.items()}
+        stamps, x = series['displacement']
+        c2_stamps, c2 = series['capacitance_opposite']
+        c1_stamps, c1 = series['capacitance']
+        common, at_x, at_2 = np.intersect1d(stamps, c2_stamps, return_indices=True)
+        assert common.size >= 100
+        assert np.count_nonzero(np.abs(x[at_x, 0]) > 1e-9) >= 50  # the plates differ
+        for column, axis in enumerate('xyz'):
+            area, gap = model[axis].electrode_area_m2, model[axis].rest_gap_m
+            expected = EPSILON_0_F_PER_M * area / (gap + x[at_x, column])
+            np.testing.assert_allclose(c2[at_2, column], expected, rtol=1e-12)
+        both, at_1, at_2 = np.intersect1d(c1_stamps, c2_stamps, return_indices=True)
+        assert both.size >= 100
+        gap_area = 2.0 * model['x'].rest_gap_m / (EPSILON_0_F_PER_M * model['x'].electrode_area_m2)
+        np.testing.assert_allclose(1.0 / c1[at_1, 0] + 1.0 / c2[at_2, 0], gap_area, rtol=1e-12)
+        frames = {m.header.frame_id for messages in got.values() for m in messages}
+        assert frames == {'plates'}
+    finally:
+        results = [node.stop(signal.SIGINT) for node in nodes]
+    for code, _, err in results:
+        assert code == 0, err
+
+
+def _series_of(messages: list[Vector3Stamped]) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps [int ns] and (x, y, z) rows of Vector3Stamped messages."""
+    stamps = np.array([_ns(m.header.stamp) for m in messages], dtype=np.int64)
+    rows = np.array([(m.vector.x, m.vector.y, m.vector.z) for m in messages])
+    return stamps, rows
