@@ -83,12 +83,14 @@ def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
         node_code, _, node_err = stop(node)
     assert code == 0, err
     assert 'record: warning: /force_cmd never had a publisher' in err  # said, not fatal
+    assert 'capacitance_opposite' not in err  # a single-sided node has no plate 2: not missed
     assert node_code == 0, node_err
     with BagReader(live) as reader:
         assert {'/displacement', '/capacitance', '/imu/data_raw', '/accel_cmd'} <= set(
             reader.topics
         )
         assert '/force_cmd' not in reader.topics  # recorded empty: absent to every reader
+        assert '/capacitance_opposite' not in reader.topics  # subscribed, never in the bag
         assert reader.custom(CUSTOM_PARAMETERS)['damping_n_s_per_m'] == 0.0
     analyzed = tool('analyze', live, '--json', env=env)
     assert analyzed.returncode == 0, analyzed.stderr
@@ -97,15 +99,17 @@ def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
     assert x['natural_frequency_hz'] == pytest.approx(6658, abs=1)
 
 
+@pytest.mark.parametrize('topology', ['single', 'differential'])
 def test_a_namespaced_node_recorded_and_played(
-    tmp_path: Path, step: Path, capfd: pytest.CaptureFixture[str]
+    tmp_path: Path, step: Path, capfd: pytest.CaptureFixture[str], topology: str
 ) -> None:
     env = isolated_env(new_domain())
     log = read_commands(step)
     last = int(grid(log.start_ns, log.end_ns, 1000.0)[-1])
     live = tmp_path / 'live'
     ns = ('--ros-args', '-r', '__ns:=/imu1')
-    node = start('sensor_node', *ns, '-p', 'use_sim_time:=true', env=env)
+    device = ('-p', f'sense_topology:={topology}')
+    node = start('sensor_node', *ns, '-p', 'use_sim_time:=true', *device, env=env)
     record = start(
         'record', '--out', live, '--node', '/imu1/mems_accel', '--until-ns', last, *ns, env=env
     )
@@ -125,8 +129,30 @@ def test_a_namespaced_node_recorded_and_played(
         topics = set(reader.topics)
         assert {'/imu1/displacement', '/imu1/imu/data_raw', '/imu1/accel_cmd'} <= topics
         stamps = {t: [s for _, s, _ in reader.raw([t])] for t in topics}
+        plates = {
+            t: {s: (m.vector.x, m.vector.y, m.vector.z) for _, s, m in reader.messages([t])}
+            for t in ('/imu1/displacement', '/imu1/capacitance_opposite')
+            if t in topics
+        }
     assert all(max(s) <= last for s in stamps.values())  # every topic cut at the same stamp
     assert max(stamps['/imu1/displacement']) == last
+    # default topics: plate 2 recorded when the node has it, absent (and not missed) otherwise
+    assert ('/imu1/capacitance_opposite' in topics) == (topology == 'differential')
+    assert 'capacitance_opposite' not in err
+    if topology == 'differential':
+        from mems_accel import Sensor
+        from mems_accel.constants import EPSILON_0_F_PER_M
+
+        assert max(stamps['/imu1/capacitance_opposite']) == last  # gated like the others
+        model = Sensor.from_values({'sense_topology': 'differential'}).axes['x']
+        x = plates['/imu1/displacement']
+        c2 = plates['/imu1/capacitance_opposite']
+        assert len(c2) > 50 and max(abs(x[s][0]) for s in c2) > 1e-9
+        for stamp, values in c2.items():
+            expected = (
+                EPSILON_0_F_PER_M * model.electrode_area_m2 / (model.rest_gap_m + x[stamp][0])
+            )
+            assert values[0] == pytest.approx(expected, rel=1e-12)
     refused = call(capfd, 'analyze', live)
     assert refused.returncode == 2 and 'try --namespace /imu1' in refused.stderr
     analyzed = call(capfd, 'analyze', live, '--namespace', '/imu1', '--json')
