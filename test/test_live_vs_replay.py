@@ -45,3 +45,31 @@ def test_recorded_live_run_equals_the_replay(tmp_path: Path) -> None:
     assert found_live['input'] == found_replay['input'] == 'step'
     assert found_live['steady_state_m'] == pytest.approx(found_replay['steady_state_m'], rel=1e-12)
     assert found_live['max_error_vs_closed_form_m'] < 1e-12 * found_live['steady_state_m']
+
+
+def test_a_differential_live_run_records_both_plates_as_the_replay(tmp_path: Path) -> None:
+    # The live chain of a differential device: record takes capacitance_opposite too, and
+    # both plates equal the replay's on every stamp.
+    commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
+    make('scenario', 'step', '--out', commands, '--duration', '0.1')
+    run = record_live_run(
+        commands, recorded, env=isolated_env(new_domain()), sense_topology='differential'
+    )
+    assert run.record_code == 0, run.record_stderr
+    assert run.node_code == 0, run.node_stderr
+    make('replay', commands, '--out', replayed, '--set', 'sense_topology=differential')
+    for topic in ('/capacitance', '/capacitance_opposite', '/displacement'):
+        with BagReader(recorded) as reader:
+            live = {
+                s: (m.vector.x, m.vector.y, m.vector.z) for _, s, m in reader.messages([topic])
+            }
+        with BagReader(replayed) as reader:
+            offline = {
+                s: (m.vector.x, m.vector.y, m.vector.z) for _, s, m in reader.messages([topic])
+            }
+        assert set(live) == set(offline) and len(offline) == 101, topic
+        stamps = sorted(offline)
+        a = np.array([live[s] for s in stamps])
+        b = np.array([offline[s] for s in stamps])
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), topic
+    assert np.ptp(b[:, 0]) > 0.0  # the step moved x
