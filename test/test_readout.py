@@ -157,3 +157,55 @@ def test_sample_and_block_agree_bitwise_over_settings(brownian: bool, front: boo
         if bits:
             codes = block.acceleration_mps2 / settings.step_mps2
             assert np.array_equal(codes, np.round(codes))
+
+
+def test_the_second_plate_on_the_sample_and_block_paths() -> None:
+    # Differential axes with Brownian noise: plate 2 is eps0 A / (d0 + x) of the noisy
+    # displacement each path returns, the same bits on both; single-sided axes have none.
+    from mems_accel.constants import EPSILON_0_F_PER_M
+
+    settings = ReadoutSettings(brownian=True, seed=5)
+    values = {'damping_n_s_per_m': 1e-6, 'sense_topology': 'differential'}
+    axes = Sensor.from_values(values).axes
+    stamps = np.arange(0, 500, dtype=np.int64) * 1_000_000
+    x = np.outer(np.sin(np.arange(stamps.size) / 30.0), [1.0, -0.5, 2.0]) * 8e-9
+    block = Readout(axes, settings, rate_hz=1e3).block(stamps, x)
+    assert block.opposite_capacitance_f is not None
+    assert not np.array_equal(block.displacement_m, x)  # the noise moved the mass
+    single = Readout(axes, settings, rate_hz=1e3)
+    rows = []
+    for t, r in zip(stamps, x, strict=True):
+        displacement, _, _ = single.sample(int(t), (r[0], r[1], r[2]))
+        rows.append(single.opposite_sample(displacement))
+    assert np.array_equal(np.array(rows), block.opposite_capacitance_f)
+    for column, axis in enumerate('xyz'):
+        model = axes[axis]
+        gap = model.rest_gap_m + block.displacement_m[:, column]
+        np.testing.assert_allclose(
+            block.opposite_capacitance_f[:, column],
+            EPSILON_0_F_PER_M * model.electrode_area_m2 / gap,
+            rtol=1e-15,
+        )
+    one_plate = Sensor.from_values({'damping_n_s_per_m': 1e-6}).axes
+    assert Readout(one_plate, rate_hz=1e3).block(stamps, x).opposite_capacitance_f is None
+    assert Readout(one_plate, rate_hz=1e3).opposite_sample((1e-9, 0.0, 0.0)) is None
+
+
+@pytest.mark.parametrize('mode', ['open_loop', 'force_feedback'])
+def test_simulate_returns_the_second_plate(mode: str) -> None:
+    from mems_accel.constants import EPSILON_0_F_PER_M
+
+    sensor = Sensor.from_values({'sense_topology': 'differential', 'readout_mode': mode})
+    stamps = np.arange(1, 200, dtype=np.int64) * 100_000
+    result = sensor.simulate(stamps, accel_mps2=Commands([0], [[200.0, -100.0, 5.0]]))
+    assert result.opposite_capacitance_f is not None
+    assert np.max(np.abs(result.displacement_m[:, 0])) > 1e-10
+    for column, axis in enumerate('xyz'):
+        model = sensor.axes[axis]
+        gap = model.rest_gap_m + result.displacement_m[:, column]
+        np.testing.assert_allclose(
+            result.opposite_capacitance_f[:, column],
+            EPSILON_0_F_PER_M * model.electrode_area_m2 / gap,
+            rtol=1e-15,
+        )
+    assert Sensor().simulate(stamps).opposite_capacitance_f is None
