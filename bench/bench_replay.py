@@ -35,7 +35,7 @@ from mems_accel import Sensor
 from mems_accel.config.params import NodeSettings, SensorParams
 from mems_accel.constants import AXES
 from mems_accel.io.bags import BagWriter
-from mems_accel.io.messages import OUTPUT_TYPES, OutputEncoder
+from mems_accel.io.messages import OutputEncoder, output_types
 from mems_accel.io.replay import CHUNK, grid, prepare, read_commands, replay
 from mems_accel.readout.chain import Readings
 
@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         def write(name: str, **options: object) -> float:
             start = time.perf_counter()
             with BagWriter(work / f'raw_{name}', **options) as writer:  # type: ignore[arg-type]
-                for topic, kind in OUTPUT_TYPES.items():
+                for topic, kind in output_types('single').items():
                     writer.add_topic(topic, kind)
                 for sl, block in zip(blocks, payloads, strict=True):
                     for topic, (blob, size) in block.items():
