@@ -37,8 +37,9 @@ def _main(argv: Sequence[str] | None) -> int:
     parser = ArgumentParser(
         prog=PROG,
         description='Run the sensor model over the commands of a bag and write '
-        'what the node would publish (displacement, capacitance, imu/data_raw, on the grid of '
-        'the output rate), the commands, and the parameters used.',
+        'what the node would publish (displacement, capacitance, for sense_topology '
+        'differential capacitance_opposite, imu/data_raw, on the grid of the output rate), '
+        'the commands, and the parameters used.',
     )
     parser.add_argument('in_bag', metavar='IN_BAG')
     parser.add_argument('--out', required=True, metavar='OUT_BAG')
