@@ -11,7 +11,7 @@ data (too short, no oscillation) are None, never invented; ``partial`` lists why
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, Literal
 
@@ -121,7 +121,7 @@ def load_run(
         differ = sorted(name for name, value in stored.items() if given.get(name) != value)
         if differ:
             notes.append("parameters differ from the bag's: " + ', '.join(differ))
-    run = make_run(
+    return make_run(
         path,
         Sensor(params),
         stamps,
@@ -135,8 +135,8 @@ def load_run(
         contacts=contacts,
         contact_events=events,
         notes=tuple(notes),
+        plates=plates,
     )
-    return run if plates is None else replace(run, plates=plates)
 
 
 def _plates(reader: BagReader, first: str, second: str) -> tuple[FloatArray, FloatArray]:
@@ -160,12 +160,15 @@ def make_run(
     contacts: dict[str, int],
     contact_events: dict[str, list[dict[str, Any]]],
     notes: tuple[str, ...] = (),
+    plates: tuple[FloatArray, FloatArray] | None = None,
 ) -> Run:
     """A :class:`Run` from outputs in memory, noted as :func:`load_run` notes a bag's.
 
     ``stamps`` [int ns] strictly increasing with ``rows`` (N, 3) of displacement [m]; the Imu
-    reading [m/s^2] at ``reading_stamps``; the command streams; contacts per axis. A campaign
-    analyses its runs through this without writing a bag; :func:`load_run` ends here too.
+    reading [m/s^2] at ``reading_stamps``; the command streams; contacts per axis; a
+    differential device's two plates (C1, C2) [F] at common stamps (:attr:`Run.plates`). A
+    campaign analyses its runs through this without writing a bag; :func:`load_run` ends here
+    too.
 
     Raises
     ------
@@ -195,6 +198,7 @@ def make_run(
         contacts,
         notes,
         contact_events,
+        plates,
     )
 
 

@@ -115,13 +115,17 @@ def _in_memory(plan: Plan, sensor: Sensor, log: CommandLog) -> Run:
     prepared = prepare(sensor, log)
     readout = sensor.readout(rate_hz=plan.rate_hz)
     loop = force_feedback(sensor, log, rate_hz=plan.rate_hz)  # as replay: the loop's outputs
-    stamps, displacement, reading = [], [], []
+    stamps, displacement, reading, first, second = [], [], [], [], []
     for chunk in grid_chunks(log.start_ns, log.end_ns, plan.rate_hz, chunk=CHUNK):
         out = evaluate(readout, prepared, chunk) if loop is None else loop.block(chunk)[0]
         stamps.append(chunk)
         displacement.append(out.displacement_m)
         reading.append(out.acceleration_mps2)
+        if out.opposite_capacitance_f is not None:  # differential: both plates, as in the bag
+            first.append(out.capacitance_f)
+            second.append(out.opposite_capacitance_f)
     times = np.concatenate(stamps)
+    plates = (np.concatenate(first), np.concatenate(second)) if second else None
     return make_run(
         Path('memory'),
         sensor,
@@ -136,6 +140,7 @@ def _in_memory(plan: Plan, sensor: Sensor, log: CommandLog) -> Run:
             axis: [event_record(e) for e in p.contacts[:MAX_EVENTS]]
             for axis, p in prepared.items()
         },
+        plates=plates,
     )
 
 
