@@ -70,8 +70,19 @@ def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
     noise, same edges from the bag's start, so the readings are equal bit for bit."""
     commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
     make('scenario', 'step', '--out', commands, '--duration', '0.3', '--amplitude', '100')
-    node_args = [arg for name, value in LOOP.items() for arg in ('-p', f'{name}:={value}')]
-    run = record_live_run(commands, recorded, env=isolated_env(new_domain()), node_args=node_args)
+    node_args = [
+        arg
+        for name, value in LOOP.items()
+        if name != 'sense_topology'
+        for arg in ('-p', f'{name}:={value}')
+    ]
+    run = record_live_run(
+        commands,
+        recorded,
+        env=isolated_env(new_domain()),
+        node_args=node_args,
+        sense_topology='differential',
+    )
     assert run.record_code == 0, run.record_stderr
     assert run.node_code == 0, run.node_stderr
     assert 'late' not in run.node_stderr, run.node_stderr
@@ -92,3 +103,31 @@ def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
     x_live, x_offline = _displacement(recorded), _displacement(replayed)
     x = np.array([x_live[s] for s in stamps]) - np.array([x_offline[s] for s in stamps])
     assert np.abs(x).max() < 1e-18  # rounding of the re-based input (test_live_loop.py)
+
+
+def test_a_differential_live_run_records_both_plates_as_the_replay(tmp_path: Path) -> None:
+    # The live chain of a differential device: record takes capacitance_opposite too, and
+    # both plates equal the replay's on every stamp.
+    commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
+    make('scenario', 'step', '--out', commands, '--duration', '0.1')
+    run = record_live_run(
+        commands, recorded, env=isolated_env(new_domain()), sense_topology='differential'
+    )
+    assert run.record_code == 0, run.record_stderr
+    assert run.node_code == 0, run.node_stderr
+    make('replay', commands, '--out', replayed, '--set', 'sense_topology=differential')
+    for topic in ('/capacitance', '/capacitance_opposite', '/displacement'):
+        with BagReader(recorded) as reader:
+            live = {
+                s: (m.vector.x, m.vector.y, m.vector.z) for _, s, m in reader.messages([topic])
+            }
+        with BagReader(replayed) as reader:
+            offline = {
+                s: (m.vector.x, m.vector.y, m.vector.z) for _, s, m in reader.messages([topic])
+            }
+        assert set(live) == set(offline) and len(offline) == 101, topic
+        stamps = sorted(offline)
+        a = np.array([live[s] for s in stamps])
+        b = np.array([offline[s] for s in stamps])
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), topic
+    assert np.ptp(b[:, 0]) > 0.0  # the step moved x

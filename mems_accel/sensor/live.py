@@ -55,6 +55,8 @@ class Sample:
     capacitance_f: tuple[float, float, float]
     acceleration_mps2: tuple[float, float, float]
     at_stop: tuple[int, int, int]
+    #: Plate 2, ``eps0 A / (d0 + x)`` [F], of a differential device (None: single-sided).
+    opposite_capacitance_f: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -396,6 +398,7 @@ class LiveSensor:
             capacitance,
             reading,
             (stop[0], stop[1], stop[2]),
+            opposite_capacitance_f=self.readout.opposite_sample(displacement),
         )
 
     def _sample_loop(self, loop: LiveLoop, t_ns: int) -> Sample:
@@ -410,7 +413,13 @@ class LiveSensor:
             for axis, x in zip(AXES, out.displacement_m, strict=True)
         )
         return Sample(
-            t_ns, out.displacement_m, out.velocity_m_per_s, (c0, c1, c2), (a0, a1, a2), out.at_stop
+            t_ns,
+            out.displacement_m,
+            out.velocity_m_per_s,
+            (c0, c1, c2),
+            (a0, a1, a2),
+            out.at_stop,
+            opposite_capacitance_f=self.readout.opposite_sample(out.displacement_m),
         )
 
     # -- internals --------------------------------------------------------------------------
