@@ -111,6 +111,11 @@ def test_a_mass_on_a_stop_or_fresh_clips_warn() -> None:
         WARN,
         '3 readings clipped by the ADC since last report',
     )
+    loop = model(DAMPED, clipped=10, force_feedback=True, before=HealthState(clipped=4))
+    assert (loop.level, loop.message) == (
+        WARN,
+        '6 readings overloaded the force-feedback loop since last report',
+    )
 
 
 def test_linearization_warns_strictly_beyond_the_limit() -> None:
