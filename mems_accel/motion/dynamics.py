@@ -18,6 +18,7 @@ and second integrals (:func:`forced_modes`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -335,10 +336,15 @@ class Discretization:
     input_next: FloatArray
 
 
+@functools.lru_cache(maxsize=64)
 def discretize(
     osc: Oscillator, step_ns: int, hold: Literal['zoh', 'foh'] = 'zoh'
 ) -> Discretization:
     """Exact discretization of the oscillator for a step of ``step_ns`` nanoseconds.
+
+    Cached per (oscillator, step, hold): the force-feedback loop asks for the same step at
+    every chunk (0.7 ms each, more than the loop's own work at 1 kHz output). The arrays are
+    shared between callers: read them, never write.
 
     The columns come from :func:`propagate` over one step: the free responses to unit
     initial displacement and velocity, the forced response to a unit constant force ``g0``
@@ -358,5 +364,9 @@ def discretize(
     x_free, v_free, g0, g1 = (np.array([float(x), float(v)]) for x, v in columns)
     state_matrix = np.column_stack([x_free, v_free])
     if hold == 'zoh':
-        return Discretization(step_ns, hold, state_matrix, g0, np.zeros(2))
-    return Discretization(step_ns, hold, state_matrix, g0 - g1 / h, g1 / h)
+        arrays = (state_matrix, g0, np.zeros(2))
+    else:
+        arrays = (state_matrix, g0 - g1 / h, g1 / h)
+    for array in arrays:
+        array.flags.writeable = False  # shared through the cache
+    return Discretization(step_ns, hold, *arrays)
