@@ -100,7 +100,7 @@ def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
     a = np.array([live[s] for s in stamps])
     b = np.array([offline[s] for s in stamps])
     np.testing.assert_array_equal(a, b)
-    assert abs(b[-1, 0] - 100.0) < 2.0  # the step, read through the loop
+    assert abs(b[-100:, 0].mean() - 100.0) < 1.0  # the step, read through the loop
     x_live, x_offline = _displacement(recorded), _displacement(replayed)
     x = np.array([x_live[s] for s in stamps]) - np.array([x_offline[s] for s in stamps])
     assert np.abs(x).max() < 1e-18  # rounding of the re-based input (test_live_loop.py)

@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from ..config.params import NodeSettings, SensorParams
+from ..io.messages import output_types
 from ..io.replay import BYTES_PER_SAMPLE, MAX_SAMPLES, replay, terminal_progress
 from .common import (
     ArgumentParser,
@@ -86,8 +87,9 @@ def _main(argv: Sequence[str] | None) -> int:
         max_samples=args.max_samples,
     )
     contacts = sum(summary.contacts.values())
+    topics = len(output_types(params.sense_topology))
     print(
-        f'{args.out}: {summary.samples} samples x 3 topics'
+        f'{args.out}: {summary.samples} samples x {topics} topics'
         + (f', {contacts} contacts' if contacts else '')
     )
     return 0
