@@ -88,6 +88,93 @@ def test_each_loop_period_is_an_exact_zoh_step() -> None:
     assert run.contacts == 0
 
 
+def _reference_loop(
+    osc: Oscillator,
+    h: int,
+    x_in: np.ndarray,
+    v_in: np.ndarray,
+    *,
+    force_n: float,
+    lead: float,
+    integral_gain: float,
+    stop_m: float,
+    offset_m: float,
+    noise: np.ndarray | None,
+    state: sd.LoopState,
+):
+    """The recurrence in pure Python, written from the module's docstring (the loop as it was
+    before it was compiled): bits, x, v at each edge, the state, the edges on a stop."""
+    from mems_accel.motion.dynamics import discretize
+
+    step = discretize(osc, h)
+    (a11, a12), (a21, a22) = step.state_matrix.tolist()
+    g1, g2 = step.input_now.tolist()
+    extra = [0.0] * x_in.size if noise is None else noise.tolist()
+    xf, vf, previous, total = state.x_m, state.v_m_per_s, state.previous_m, state.integral_m
+    bits, seen, seen_v, pinned = [], [], [], 0
+    for xin, vin, f in zip(x_in.tolist(), v_in.tolist(), extra, strict=True):
+        x = xin + xf
+        if abs(x) >= stop_m:
+            pinned += 1
+            x = math.copysign(stop_m, x)
+            xf, vf = x - xin, -vin
+        seen.append(x)
+        seen_v.append(vin + vf)
+        e = x - offset_m
+        total += e
+        bit = 1 if e - lead * previous + integral_gain * total >= 0.0 else -1
+        u = f - bit * force_n
+        previous = e
+        bits.append(bit)
+        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
+    return bits, seen, seen_v, (xf, vf, previous, total), pinned
+
+
+@pytest.mark.parametrize('fraction', [0.3, -0.9, 1.6, -12.0])
+@pytest.mark.parametrize('noisy', [False, True])
+@pytest.mark.parametrize('tight', [False, True])
+def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
+    fraction: float, noisy: bool, tight: bool
+) -> None:
+    """Bits, motion and state equal to the last bit, over inputs inside and beyond the range
+    (the mass on the stops), with and without force noise, from rest and from a state."""
+    osc = MODEL.oscillator
+    h = SETTINGS.period_ns
+    count = 4000
+    force = SETTINGS.feedback_force_n(MODEL)
+    tau = np.arange(count) * h * 1e-9
+    x_in, v_in = propagate(osc, 1e-9, -2e-4, MODEL.proof_mass_kg * fraction * FULL, 0.0, tau)
+    rng = np.random.default_rng(11)
+    noise = 0.7 * force * rng.standard_normal(count) if noisy else None
+    stop = 2e-9 if tight else MODEL.stop_m  # tight: on and off the stops many times
+    start = sd.LoopState(3e-10, 1e-5, 2e-10, -4e-8) if noisy else sd.LoopState()
+    kwargs = {
+        'force_n': force,
+        'lead': 0.8,
+        'integral_gain': 1e-3,
+        'stop_m': stop,
+        'offset_m': 1e-10 if tight else 0.0,
+    }
+    run = sd.run_loop(osc, h, x_in, v_in, noise_force_n=noise, state=start, **kwargs)
+    bits, seen, seen_v, state, pinned = _reference_loop(
+        osc, h, x_in, v_in, noise=noise, state=start, **kwargs
+    )
+    np.testing.assert_array_equal(run.bits, bits)
+    np.testing.assert_array_equal(run.displacement_m, seen)
+    np.testing.assert_array_equal(run.velocity_m_per_s, seen_v)
+    assert (
+        run.state.x_m,
+        run.state.v_m_per_s,
+        run.state.previous_m,
+        run.state.integral_m,
+    ) == state
+    assert run.contacts == pinned
+    if tight or fraction == -12.0:  # 12 FS: m a beyond k stop (6.5 FS), onto the stop
+        assert pinned > 0
+    if abs(fraction) < 1.0 and not tight:
+        assert pinned == 0
+
+
 def _settled(model_values: dict[str, object], axis: str, fraction: float, periods: int):
     sensor = Sensor.from_values({**LOOP, **model_values})
     settings = sd.LoopSettings.of(sensor.params)
@@ -307,3 +394,76 @@ def test_replay_refuses_force_feedback_on_input_stamps(
     assert 'output_mode: on_input cannot go with readout_mode force_feedback' in done.stderr
     assert done.stderr.count('\n') == 1
     assert not out.exists()
+
+
+_FIRST_CALL = """
+import numpy as np
+from mems_accel.readout import loop_kernel as lk
+n = 300
+x = np.linspace(-3e-9, 3e-9, n)
+bits = np.empty(n, np.int8)
+state, pinned, arrived = lk.comparator_loop(
+    x, np.zeros(n), np.zeros(n), (1.0, 1e-6, 0.0, 1.0), (0.0, 1e-6), force_n=1e-3, lead=0.8,
+    integral_gain=1e-3, stop_m=2e-9, offset_m=0.0, state=(0.0, 0.0, 0.0, 0.0, False),
+    bits=bits, seen=np.empty(n), seen_v=np.empty(n), arrivals=np.zeros(4, np.int64),
+    speeds=np.zeros(4),
+)
+print(sum(lk.kernel().stats.cache_hits.values()), state, pinned, bits.tobytes().hex())
+"""
+
+
+def test_the_compiled_kernel_is_cached_on_disk_also_when_two_compile_at_once(
+    tmp_path: Path,
+) -> None:
+    """Two fresh processes compile at once into an empty cache (as pytest -n 2 does), both
+    right; a third loads the kernel from the files they wrote instead of compiling."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}
+    command = [sys.executable, '-c', _FIRST_CALL]
+    both = [subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True) for _ in '12']
+    outputs = [process.communicate(timeout=120)[0].split(' ', 1) for process in both]
+    assert [process.returncode for process in both] == [0, 0]
+    third = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+    hits, result = third.stdout.split(' ', 1)
+    assert [hits for hits, _ in outputs] == ['0', '0'] and hits == '1'
+    assert {result for _, result in outputs} == {result}
+    assert list(tmp_path.rglob('loop_kernel._comparator_loop-*.nbc'))
+
+
+@pytest.mark.filterwarnings('error::RuntimeWarning')
+def test_without_a_writable_cache_the_kernel_compiles_in_memory(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """numba refuses ``cache=True`` when it finds no writable place (a read-only package and
+    home): the kernel is then compiled per process, with one warning, and gives the same bits."""
+    import numba
+
+    from mems_accel.readout import loop_kernel
+
+    original = numba.njit
+
+    def no_locator(*args: object, **kwargs: object):
+        if kwargs.get('cache'):
+            raise RuntimeError("cannot cache function '_comparator_loop': no locator available")
+        return original(*args, **kwargs)
+
+    cached = loop_kernel.kernel()
+    loop_kernel.kernel.cache_clear()
+    args = (MODEL.oscillator, SETTINGS.period_ns, np.full(500, 1e-8), np.zeros(500))
+    kwargs = {'force_n': 1e-8, 'lead': 0.8, 'integral_gain': 1e-3, 'stop_m': 1e-6}
+    try:
+        with monkeypatch.context() as patch:
+            patch.setattr(numba, 'njit', no_locator)
+            with pytest.warns(RuntimeWarning, match='compiled per process'):
+                uncached = loop_kernel.kernel()
+            assert uncached is not cached
+            fresh = sd.run_loop(*args, **kwargs)
+    finally:
+        loop_kernel.kernel.cache_clear()
+    again = sd.run_loop(*args, **kwargs)
+    assert loop_kernel.kernel() is not uncached  # the cached one is back
+    np.testing.assert_array_equal(fresh.bits, again.bits)
+    assert np.any(fresh.bits == 1) and np.any(fresh.bits == -1)

@@ -18,8 +18,9 @@ The axis is linear between the stops, so the motion is the sum of the open-loop 
 the commands (exact at the clock edges, vectorised: :func:`mems_accel.motion.simulate.evaluate`
 without stops) and the response to the feedback force, which is constant over each period and
 so advances by one exact zero-order-hold step of :func:`mems_accel.motion.dynamics.discretize`
-per period. The only sequential part is the two-state recurrence with the comparator, a plain
-Python loop (about 3 million periods per second on this machine: ``bench/``). Brownian noise
+per period. The only sequential part is the two-state recurrence with the comparator, compiled
+with numba (:mod:`mems_accel.readout.loop_kernel`; tens of millions of periods per second on
+this machine against about a million in pure Python: ``bench/``). Brownian noise
 (``brownian_noise``) enters as a force, white over the loop's Nyquist band and held per period,
 ``sigma_F = sqrt(4 kB T b f_loop / 2)``. A mass that reaches a stop at an edge is pinned there
 (inelastic) and counted.
@@ -49,6 +50,7 @@ from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import period_ns
 from ..motion.simulate import evaluate, segment_states
 from .chain import Readings
+from .loop_kernel import comparator_loop
 
 #: Child seeds of ``noise_seed`` for the loop's force noise: ``spawn_key=(SEED_KEY, axis)``,
 #: apart from the readout's own children so their streams keep their numbers.
@@ -192,46 +194,51 @@ def run_loop(
     ``input_x_m``, ``input_v_m_per_s``: the open-loop (feedback-free) state at each edge;
     ``offset_m``: the operating point the pick-off measures from; ``noise_force_n``: a force
     added to the feedback over each period [N]; ``state``: where a previous run ended (None:
-    at rest). Each period is one exact ZOH step.
+    at rest). Each period is one exact ZOH step; the recurrence is
+    :func:`mems_accel.readout.loop_kernel.comparator_loop` (compiled).
     """
     step = discretize(osc, period_ns)
     (a11, a12), (a21, a22) = step.state_matrix.tolist()
     g1, g2 = step.input_now.tolist()
-    xs = input_x_m.tolist()
-    vs = input_v_m_per_s.tolist()
-    noise = [0.0] * len(xs) if noise_force_n is None else noise_force_n.tolist()
-    bits = [0] * len(xs)
-    seen = [0.0] * len(xs)
-    seen_v = [0.0] * len(xs)
-    start = state or LoopState()
-    xf, vf = start.x_m, start.v_m_per_s
-    previous, total = start.previous_m, start.integral_m
-    contacts = 0
-    for n, (xin, vin, extra) in enumerate(zip(xs, vs, noise, strict=True)):
-        x = xin + xf
-        if abs(x) >= stop_m:  # pinned on the stop: the feedback part takes the rest
-            contacts += 1
-            x = math.copysign(stop_m, x)
-            xf, vf = x - xin, -vin
-        seen[n] = x
-        seen_v[n] = vin + vf
-        e = x - offset_m
-        total += e
-        if e - lead * previous + integral_gain * total >= 0.0:
-            bits[n] = 1
-            u = extra - force_n
-        else:
-            bits[n] = -1
-            u = extra + force_n
-        previous = e
-        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
-    return LoopRun(
-        np.array(bits, dtype=np.int8),
-        np.array(seen),
-        np.array(seen_v),
-        contacts,
-        LoopState(xf, vf, previous, total),
+    x_in = np.ascontiguousarray(input_x_m, dtype=np.float64)
+    v_in = np.ascontiguousarray(input_v_m_per_s, dtype=np.float64)
+    size = x_in.size
+    if v_in.size != size or (noise_force_n is not None and noise_force_n.size != size):
+        raise MemsAccelError('run_loop: the inputs and the noise need one value per edge')
+    noise = (
+        np.zeros(size)
+        if noise_force_n is None
+        else np.ascontiguousarray(noise_force_n, dtype=np.float64)
     )
+    bits = np.empty(size, dtype=np.int8)
+    seen = np.empty(size)
+    seen_v = np.empty(size)
+    start = state or LoopState()
+    (xf, vf, previous, total, _), pinned, _ = comparator_loop(
+        x_in,
+        v_in,
+        noise,
+        (a11, a12, a21, a22),
+        (g1, g2),
+        force_n=float(force_n),
+        lead=float(lead),
+        integral_gain=float(integral_gain),
+        stop_m=float(stop_m),
+        offset_m=float(offset_m),
+        state=(
+            float(start.x_m),
+            float(start.v_m_per_s),
+            float(start.previous_m),
+            float(start.integral_m),
+            False,
+        ),
+        bits=bits,
+        seen=seen,
+        seen_v=seen_v,
+        arrivals=np.zeros(0, dtype=np.int64),
+        speeds=np.zeros(0),
+    )
+    return LoopRun(bits, seen, seen_v, pinned, LoopState(xf, vf, previous, total))
 
 
 def cic_density(

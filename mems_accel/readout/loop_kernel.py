@@ -1,0 +1,188 @@
+"""The force-feedback loop's sequential part, compiled: the comparator recurrence in numba.
+
+One call runs the recurrence of :func:`mems_accel.readout.sigma_delta.run_loop` over ``n``
+loop periods, on plain float64 arrays and scalars, in the same order of operations as the
+pure-Python loop it replaces, so the bits and states are the same to the last bit (the tests
+hold them equal to a pure-Python reference over a grid of inputs, with stops and noise). Per
+edge ``n``, with the feedback part of the motion ``(xf, vf)``:
+
+1. ``x = x_in[n] + xf``; if ``|x| >= stop`` the mass is on a stop: ``x = copysign(stop, x)``,
+   ``(xf, vf) = (x - x_in[n], -v_in[n])`` (pinned, inelastic); an edge on the stop whose
+   previous edge was free is an arrival, recorded with its impact speed ``|v_in[n] + vf|``
+   taken before pinning;
+2. ``e = x - offset``, ``total += e``, ``b = +1`` if ``e - lead prev + k_i total >= 0``
+   else ``-1``, ``u = noise[n] - b F_fb``, ``prev = e``;
+3. one exact ZOH step: ``(xf, vf) = A (xf, vf) + g u``.
+
+numba is imported on the first call, not with the module (importing it costs 0.3-0.6 s, which
+the open-loop paths and the command-line tools do not need; measurements in
+``docs/benchmarks.md``). The compiled code is cached on disk (``cache=True``): in
+``NUMBA_CACHE_DIR`` if set, else the package's ``__pycache__`` when that is writable, else
+numba's user-wide cache (``~/.cache/numba``), so only the first process compiles (about
+0.4 s) and later
+ones load it (about 0.1 s); with no writable place at all it compiles in memory in every
+process (:func:`kernel`). Processes that compile at once each write complete files, replaced
+atomically: the last one wins, and every one of them is right.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: The recurrence's carried state: ``(xf, vf, previous, total, on_stop)``.
+State = tuple[float, float, float, float, bool]
+
+
+def _comparator_loop(
+    x_in: NDArray[np.float64],
+    v_in: NDArray[np.float64],
+    noise: NDArray[np.float64],
+    matrix: tuple[float, float, float, float],
+    gain: tuple[float, float],
+    force_n: float,
+    lead: float,
+    integral_gain: float,
+    stop_m: float,
+    offset_m: float,
+    xf: float,
+    vf: float,
+    previous: float,
+    total: float,
+    on_stop: bool,
+    bits: NDArray[np.int8],
+    seen: NDArray[np.float64],
+    seen_v: NDArray[np.float64],
+    arrivals: NDArray[np.int64],
+    speeds: NDArray[np.float64],
+) -> tuple[float, float, float, float, bool, int, int]:
+    """The recurrence (compiled by :func:`kernel`; numpydoc of :func:`comparator_loop`)."""
+    a11, a12, a21, a22 = matrix
+    g1, g2 = gain
+    capacity = arrivals.size
+    pinned = 0
+    count = 0
+    for n in range(x_in.size):
+        xin = x_in[n]
+        vin = v_in[n]
+        x = xin + xf
+        if abs(x) >= stop_m:  # pinned on the stop: the feedback part takes the rest
+            pinned += 1
+            if not on_stop:
+                if count < capacity:
+                    arrivals[count] = n
+                    speeds[count] = abs(vin + vf)
+                count += 1
+            on_stop = True
+            x = math.copysign(stop_m, x)
+            xf = x - xin
+            vf = -vin
+        else:
+            on_stop = False
+        seen[n] = x
+        seen_v[n] = vin + vf
+        e = x - offset_m
+        total += e
+        if e - lead * previous + integral_gain * total >= 0.0:
+            bits[n] = 1
+            u = noise[n] - force_n
+        else:
+            bits[n] = -1
+            u = noise[n] + force_n
+        previous = e
+        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
+    return xf, vf, previous, total, on_stop, pinned, count
+
+
+@functools.cache
+def kernel() -> Any:
+    """The compiled recurrence (numba's dispatcher; ``.py_func`` is the pure-Python one).
+
+    Cached on disk where numba finds a writable place; where it finds none (a read-only
+    package and no writable ``NUMBA_CACHE_DIR`` or home), compiled in memory in each process,
+    with one warning.
+    """
+    import numba
+
+    try:
+        return numba.njit(cache=True, nogil=True)(_comparator_loop)
+    except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
+        warnings.warn(
+            f'mems_accel: the loop kernel is compiled per process ({error})',
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return numba.njit(cache=False, nogil=True)(_comparator_loop)
+
+
+def comparator_loop(
+    x_in: NDArray[np.float64],
+    v_in: NDArray[np.float64],
+    noise: NDArray[np.float64],
+    matrix: tuple[float, float, float, float],
+    gain: tuple[float, float],
+    *,
+    force_n: float,
+    lead: float,
+    integral_gain: float,
+    stop_m: float,
+    offset_m: float,
+    state: State,
+    bits: NDArray[np.int8],
+    seen: NDArray[np.float64],
+    seen_v: NDArray[np.float64],
+    arrivals: NDArray[np.int64],
+    speeds: NDArray[np.float64],
+) -> tuple[State, int, int]:
+    """Run the compiled recurrence over ``n = x_in.size`` edges, filling the output arrays.
+
+    Parameters
+    ----------
+    x_in, v_in
+        The open-loop state at each edge [m], [m/s] (float64, C-contiguous, size n).
+    noise
+        Force added to the feedback over each period [N] (size n).
+    matrix, gain
+        The ZOH step ``(a11, a12, a21, a22)`` and ``(g1, g2)`` of one loop period.
+    force_n, lead, integral_gain, stop_m, offset_m
+        ``F_fb`` [N], the lead zero, ``k_i``, the travel to a stop [m], the operating point
+        the pick-off measures from [m].
+    state
+        ``(xf, vf, previous, total, on_stop)`` where the previous call ended.
+    bits, seen, seen_v
+        Out (size n): the decisions, the displacement and velocity at each edge (after
+        pinning).
+    arrivals, speeds
+        Out: the edge indices and impact speeds [m/s] of the first ``arrivals.size``
+        arrivals on a stop.
+
+    Returns
+    -------
+    state, pinned, arrived
+        The state after the last period, the edges on a stop, and the arrivals (all of them,
+        also beyond the capacity of ``arrivals``).
+    """
+    xf, vf, previous, total, on_stop, pinned, arrived = kernel()(
+        x_in,
+        v_in,
+        noise,
+        matrix,
+        gain,
+        force_n,
+        lead,
+        integral_gain,
+        stop_m,
+        offset_m,
+        *state,
+        bits,
+        seen,
+        seen_v,
+        arrivals,
+        speeds,
+    )
+    return (xf, vf, previous, total, bool(on_stop)), int(pinned), int(arrived)
