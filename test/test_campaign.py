@@ -374,3 +374,29 @@ def test_in_memory_runs_equal_the_bag_path(extra: dict[str, object], tmp_path: P
     assert memory['status'] == 'ok', memory['error']
     assert memory == kept
     assert memory['x.input'] == 'step'
+
+
+def test_force_feedback_runs_report_the_loops_contacts_without_the_open_loop(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A force-feedback case driven past its range (15 FS) onto the stop: the row counts the
+    loop's one arrival, in memory and through the bag alike, and the open-loop motion is
+    never prepared (it would raise here, and the row would be an error)."""
+    from mems_accel.campaign import run as run_module
+    from mems_accel.io import replay as replay_module
+
+    def refused(*args: object, **kwargs: object) -> None:
+        raise AssertionError('the open-loop motion was prepared in force feedback')
+
+    monkeypatch.setattr(run_module, 'prepare', refused)
+    monkeypatch.setattr(replay_module, 'prepare', refused)
+    spec = yaml.safe_load(SPEC)
+    spec['input'] = {'scenario': 'step', 'amplitude': 8000, 'duration': 0.02}
+    spec['parameters'] = {'sense_topology': 'differential', 'readout_mode': 'force_feedback'}
+    plan = parse_spec(spec)
+    memory = run_case(plan, 0)['row']
+    assert memory['status'] == 'ok', memory['error']
+    assert memory['x.contacts'] == 1 and memory['y.contacts'] == 0
+    assert memory['x.max_impact_speed_m_per_s'] > 0.05  # the loop's event: (a / w) sin 1.03
+    assert memory['x.pull_in_contacts'] == 0
+    assert memory == run_case(plan, 0, bag_dir=str(tmp_path))['row']

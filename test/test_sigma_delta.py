@@ -103,7 +103,8 @@ def _reference_loop(
     state: sd.LoopState,
 ):
     """The recurrence in pure Python, written from the module's docstring (the loop as it was
-    before it was compiled): bits, x, v at each edge, the state, the edges on a stop."""
+    before it was compiled): bits, x, v at each edge, the state, the edges on a stop, and the
+    arrivals (edge, |v| before pinning)."""
     from mems_accel.motion.dynamics import discretize
 
     step = discretize(osc, h)
@@ -111,13 +112,19 @@ def _reference_loop(
     g1, g2 = step.input_now.tolist()
     extra = [0.0] * x_in.size if noise is None else noise.tolist()
     xf, vf, previous, total = state.x_m, state.v_m_per_s, state.previous_m, state.integral_m
-    bits, seen, seen_v, pinned = [], [], [], 0
-    for xin, vin, f in zip(x_in.tolist(), v_in.tolist(), extra, strict=True):
+    on_stop = state.on_stop
+    bits, seen, seen_v, pinned, arrivals = [], [], [], 0, []
+    for n, (xin, vin, f) in enumerate(zip(x_in.tolist(), v_in.tolist(), extra, strict=True)):
         x = xin + xf
         if abs(x) >= stop_m:
             pinned += 1
+            if not on_stop:
+                arrivals.append((n, abs(vin + vf)))
+            on_stop = True
             x = math.copysign(stop_m, x)
             xf, vf = x - xin, -vin
+        else:
+            on_stop = False
         seen.append(x)
         seen_v.append(vin + vf)
         e = x - offset_m
@@ -127,7 +134,7 @@ def _reference_loop(
         previous = e
         bits.append(bit)
         xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
-    return bits, seen, seen_v, (xf, vf, previous, total), pinned
+    return bits, seen, seen_v, (xf, vf, previous, total, on_stop), pinned, arrivals
 
 
 @pytest.mark.parametrize('fraction', [0.3, -0.9, 1.6, -12.0])
@@ -147,7 +154,7 @@ def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
     rng = np.random.default_rng(11)
     noise = 0.7 * force * rng.standard_normal(count) if noisy else None
     stop = 2e-9 if tight else MODEL.stop_m  # tight: on and off the stops many times
-    start = sd.LoopState(3e-10, 1e-5, 2e-10, -4e-8) if noisy else sd.LoopState()
+    start = sd.LoopState(3e-10, 1e-5, 2e-10, -4e-8, noisy) if noisy else sd.LoopState()
     kwargs = {
         'force_n': force,
         'lead': 0.8,
@@ -155,8 +162,8 @@ def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
         'stop_m': stop,
         'offset_m': 1e-10 if tight else 0.0,
     }
-    run = sd.run_loop(osc, h, x_in, v_in, noise_force_n=noise, state=start, **kwargs)
-    bits, seen, seen_v, state, pinned = _reference_loop(
+    run = sd.run_loop(osc, h, x_in, v_in, noise_force_n=noise, state=start, max_events=7, **kwargs)
+    bits, seen, seen_v, state, pinned, arrivals = _reference_loop(
         osc, h, x_in, v_in, noise=noise, state=start, **kwargs
     )
     np.testing.assert_array_equal(run.bits, bits)
@@ -167,10 +174,18 @@ def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
         run.state.v_m_per_s,
         run.state.previous_m,
         run.state.integral_m,
+        run.state.on_stop,
     ) == state
-    assert run.contacts == pinned
+    assert run.pinned_edges == pinned
+    assert run.contacts == len(arrivals)  # all counted, the first 7 kept
+    assert run.arrival_edges.tolist() == [n for n, _ in arrivals[:7]]
+    assert run.impact_speeds_m_per_s.tolist() == [v for _, v in arrivals[:7]]
+    sides = [1 if seen[n] > 0 else -1 for n, _ in arrivals[:7]]
+    assert run.arrival_sides.tolist() == sides
     if tight or fraction == -12.0:  # 12 FS: m a beyond k stop (6.5 FS), onto the stop
-        assert pinned > 0
+        assert pinned > 0 and arrivals
+    if tight and noisy and fraction > -12.0:  # -12 FS holds the mass on its stop
+        assert len(arrivals) > 7  # on and off the stops, past the cap
     if abs(fraction) < 1.0 and not tight:
         assert pinned == 0
 
@@ -467,3 +482,122 @@ def test_without_a_writable_cache_the_kernel_compiles_in_memory(
     assert loop_kernel.kernel() is not uncached  # the cached one is back
     np.testing.assert_array_equal(fresh.bits, again.bits)
     assert np.any(fresh.bits == 1) and np.any(fresh.bits == -1)
+
+
+#: 15 FS on x, reversed at 4 ms and again at 8 ms: beyond k stop / m + F_fb / m = 7.5 FS, so
+#: the loop cannot hold the mass, each swing pins it on a stop (+, -, +); y and z at rest.
+SWINGS = Commands(
+    stamps_ns=[0, 4 * MS, 8 * MS], values=[[8000.0, 0, 0], [-8000.0, 0, 0], [8000.0, 0, 0]]
+)
+
+
+def _arrivals(x: np.ndarray, stop_m: float) -> np.ndarray:
+    """Edges on a stop (|x| >= stop) whose previous edge was free: from the motion alone."""
+    on = np.abs(x) >= stop_m
+    return np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+
+
+def test_a_loop_driven_into_the_stops_reports_each_arrival() -> None:
+    """Count, edge time and side of every arrival against the run's displacement at every
+    edge; the impact speed against one free exact step from the previous edge."""
+    stamps = np.arange(0, 12 * MS, SETTINGS.period_ns)  # every loop edge (R = 1)
+    result = SENSOR.simulate(stamps, accel_mps2=SWINGS)
+    x = result.displacement_m[:, 0]
+    edges = _arrivals(x, MODEL.stop_m)
+    events = result.contacts['x']
+    assert len(events) == edges.size == 3
+    assert [e.base_ns for e in events] == stamps[edges].tolist()
+    assert [e.offset_s for e in events] == [0.0] * 3
+    assert [e.side for e in events] == [1, -1, 1]
+    # the first: x(t) = (a - F_fb/m)(1 - cos w t) / w^2 reaches the stop at w t = 1.03 rad,
+    # 24.6 us (the loop's bits all +1 from its first edge on)
+    w = MODEL.oscillator.natural_frequency_rad_per_s
+    drive = 8000.0 - FULL
+    expected_ns = math.acos(1 - MODEL.stop_m * w**2 / drive) / w * 1e9
+    assert abs(events[0].base_ns - expected_ns) <= SETTINGS.period_ns
+    assert result.contacts['y'] == result.contacts['z'] == ()
+    # impact speed: the mass free at the edge before, with the force held over the period
+    segments = SENSOR.input_segments(accel_mps2=SWINGS)['x']
+    out = sd.simulate_axis(
+        MODEL, segments, SETTINGS, stamps, start_ns=0, output_rate_hz=1e6, axis_index=0
+    )
+    assert out.contact_events == events and out.contacts == 3
+    np.testing.assert_array_equal(out.run.displacement_m, x)
+    h_s = SETTINGS.period_ns * 1e-9
+    for event, n in zip(events, edges.tolist(), strict=True):
+        accel = 8000.0 * event.side  # the command of that swing
+        force = MODEL.proof_mass_kg * accel + MODEL.operating_point.bias_force_n
+        force -= out.run.bits[n - 1] * SETTINGS.feedback_force_n(MODEL)
+        x_free, v_free = propagate_scalar(
+            MODEL.oscillator, x[n - 1], out.run.velocity_m_per_s[n - 1], force, 0.0, h_s
+        )
+        assert event.side * x_free >= MODEL.stop_m  # it did cross within that period
+        assert event.impact_speed_m_per_s == pytest.approx(abs(v_free), rel=1e-9)
+        assert 0.05 < event.impact_speed_m_per_s < 1.0  # (a / w) sin(1.03) = 0.15 m/s, first
+    # chunk by chunk (boundaries while the mass is pinned): the same arrivals, counted once
+    loop = sd.ForceFeedback(
+        SENSOR.axes,
+        SETTINGS,
+        SENSOR.input_segments(accel_mps2=SWINGS),
+        start_ns=0,
+        output_rate_hz=1e6,
+    )
+    for chunk in np.array_split(stamps, [7, 30, 2000, 2001, 5000, 9000]):
+        loop.block(chunk)
+    assert loop.contact_events == result.contacts
+    assert loop.contacts == {'x': 3, 'y': 0, 'z': 0}
+
+
+def test_loop_events_are_capped_and_the_count_is_whole(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sd, 'MAX_EVENTS', 2)
+    stamps = np.arange(0, 12 * MS, 10_000)
+    loop = sd.ForceFeedback(
+        SENSOR.axes,
+        SETTINGS,
+        SENSOR.input_segments(accel_mps2=SWINGS),
+        start_ns=0,
+        output_rate_hz=1e5,
+    )
+    for chunk in np.array_split(stamps, [450, 900]):  # the second swing's arrival: chunk 2
+        loop.block(chunk)
+    assert loop.contacts['x'] == 3
+    assert [e.side for e in loop.contact_events['x']] == [1, -1]
+
+
+def test_replay_reports_the_loops_contacts_without_the_open_loop(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """replay in force feedback: the bag's record and the summary carry the loop's arrivals
+    (those of ``Sensor.simulate``), and the open-loop motion is never prepared."""
+    from support import call_ok
+
+    from mems_accel.config.params import NodeSettings
+    from mems_accel.io import replay as replay_module
+    from mems_accel.io.bags import CUSTOM_REPLAY, BagReader
+    from mems_accel.motion.simulate import PreparedAxis
+
+    step = tmp_path / 'step'
+    call_ok(capfd, 'scenario', 'step', '--out', step, '--duration', '0.03', '--amplitude', '8000')
+
+    def refused(*args: object, **kwargs: object) -> None:
+        raise AssertionError('the open-loop motion was prepared in force feedback')
+
+    monkeypatch.setattr(replay_module, 'prepare', refused)
+    monkeypatch.setattr(PreparedAxis, '__init__', refused)
+    monkeypatch.setattr(replay_module, 'CHUNK', 3)  # the record is the whole run's
+    out = tmp_path / 'out'
+    summary = replay_module.replay(step, out, params=SENSOR.params, settings=NodeSettings())
+    log = replay_module.read_commands(step)
+    accel = Commands(*log.streams['accel_cmd'])
+    stamps = replay_module.grid(log.start_ns, log.end_ns, 1e3)
+    offline = SENSOR.simulate(stamps, accel_mps2=accel, start_ns=log.start_ns)
+    assert summary.contacts == {'x': 1, 'y': 0, 'z': 0}
+    assert len(offline.contacts['x']) == 1
+    with BagReader(out) as reader:
+        record = reader.custom(CUSTOM_REPLAY)
+    assert record['contacts'] == summary.contacts
+    expected = {
+        axis: [replay_module.event_record(e) for e in offline.contacts[axis]] for axis in 'xyz'
+    }
+    assert record['contact_events'] == expected
+    assert record['contact_events']['x'][0]['side'] == 1

@@ -1,8 +1,9 @@
 """One run of a campaign: the case's device through the input, analysed; never raises.
 
 The model is the replay's (:mod:`mems_accel.io.replay`): the commands held as the node
-holds them, every axis prepared from rest at the first command, the outputs evaluated on the
-node's grid of the output rate in chunks through a fresh readout chain. The outputs are
+holds them, every axis prepared from rest at the first command (in force feedback the loop
+from rest instead, with its own contacts), the outputs evaluated on the node's grid of the
+output rate in chunks through a fresh readout chain. The outputs are
 analysed by :mod:`mems_accel.analysis.runs`, the code behind ``analyze``. With a bag folder
 the run is written by :func:`~mems_accel.io.replay.replay` itself (command bag, then output
 bag) and analysed from the bag, as ``analyze`` would read it: the same numbers either way.
@@ -29,11 +30,10 @@ from ..io.bags import CUSTOM_SCENARIO, BagWriter
 from ..io.messages import COMMAND_TYPES, input_payloads, split_payloads
 from ..io.replay import (
     CHUNK,
-    MAX_EVENTS,
     CommandLog,
     check_size,
+    contact_record,
     evaluate,
-    event_record,
     force_feedback,
     grid_chunks,
     prepare,
@@ -112,9 +112,9 @@ def _make(plan: Plan, seed: int, values: dict[str, Any], case: int, bag_dir: str
 
 def _in_memory(plan: Plan, sensor: Sensor, log: CommandLog) -> Run:
     """The replay's outputs without the bag, as :func:`load_run` would read them back."""
-    prepared = prepare(sensor, log)
-    readout = sensor.readout(rate_hz=plan.rate_hz)
     loop = force_feedback(sensor, log, rate_hz=plan.rate_hz)  # as replay: the loop's outputs
+    prepared = prepare(sensor, log) if loop is None else {}  # the loop has its own motion
+    readout = sensor.readout(rate_hz=plan.rate_hz)
     stamps, displacement, reading = [], [], []
     for chunk in grid_chunks(log.start_ns, log.end_ns, plan.rate_hz, chunk=CHUNK):
         out = evaluate(readout, prepared, chunk) if loop is None else loop.block(chunk)[0]
@@ -122,6 +122,7 @@ def _in_memory(plan: Plan, sensor: Sensor, log: CommandLog) -> Run:
         displacement.append(out.displacement_m)
         reading.append(out.acceleration_mps2)
     times = np.concatenate(stamps)
+    record = contact_record(prepared, loop)  # the loop's contacts once it has run, as replay's
     return make_run(
         Path('memory'),
         sensor,
@@ -131,11 +132,8 @@ def _in_memory(plan: Plan, sensor: Sensor, log: CommandLog) -> Run:
         np.concatenate(reading),
         accel=log.acceleration(),  # accel_cmd and imu_truth, as prepare() simulated them
         force=log.streams.get('force_cmd'),
-        contacts={axis: len(p.contacts) for axis, p in prepared.items()},
-        contact_events={
-            axis: [event_record(e) for e in p.contacts[:MAX_EVENTS]]
-            for axis, p in prepared.items()
-        },
+        contacts=record['contacts'],
+        contact_events=record['contact_events'],
     )
 
 

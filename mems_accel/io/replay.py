@@ -15,7 +15,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
@@ -62,8 +62,9 @@ MAX_SAMPLES: Final = 10_000_000
 #: Bytes of output bag per sample (three messages, empty frame_id): 570 measured with mcap,
 #: 552 with sqlite3; for the size a refused replay would have had.
 BYTES_PER_SAMPLE: Final = 570
-#: Contact events kept per axis in the output bag's replay info (the count is always whole).
-MAX_EVENTS: Final = 1000
+#: Contact events kept per axis in the output bag's replay info (the count is always whole);
+#: the force-feedback loop keeps as many (:data:`~mems_accel.readout.sigma_delta.MAX_EVENTS`).
+MAX_EVENTS: Final = sigma_delta.MAX_EVENTS
 
 
 @dataclass(frozen=True)
@@ -339,8 +340,6 @@ def replay(
     on_input = settings.output_mode == 'on_input'
     count = check_size(log, in_path, rate_hz=rate, max_samples=max_samples, on_input=on_input)
     sensor = Sensor(params)
-    prepared = prepare(sensor, log, mount_rpy_rad=settings.mount_rpy_rad)
-    readout = sensor.readout(rate_hz=rate)
     loop = force_feedback(sensor, log, rate_hz=rate, mount_rpy_rad=settings.mount_rpy_rad)
     if loop is not None and on_input:
         raise ParameterError(
@@ -348,20 +347,21 @@ def replay(
             'on_input cannot go with readout_mode force_feedback: its decimator gives the '
             'reading at a fixed output rate, not at the input stamps',
         )
-    custom = {
+    # the open-loop motion only without the loop, which has its own (and its own contacts)
+    prepared = prepare(sensor, log, mount_rpy_rad=settings.mount_rpy_rad) if loop is None else {}
+    readout = sensor.readout(rate_hz=rate)
+    info: dict[str, Any] = {
+        'source': str(in_path),
+        'rate_hz': rate,
+        'output_mode': settings.output_mode,
+        'mount_rpy_rad': list(settings.mount_rpy_rad),
+        'start_ns': log.start_ns,
+        'end_ns': log.end_ns,
+        **contact_record(prepared, loop),
+    }
+    custom: dict[str, object] = {
         CUSTOM_PARAMETERS: {**params.to_values(), 'frame_id': settings.frame_id},
-        CUSTOM_REPLAY: {
-            'source': str(in_path),
-            'rate_hz': rate,
-            'output_mode': settings.output_mode,
-            'mount_rpy_rad': list(settings.mount_rpy_rad),
-            'start_ns': log.start_ns,
-            'end_ns': log.end_ns,
-            'contacts': {a: len(p.contacts) for a, p in prepared.items()},
-            'contact_events': {
-                a: [event_record(e) for e in p.contacts[:MAX_EVENTS]] for a, p in prepared.items()
-            },
-        },
+        CUSTOM_REPLAY: info,
     }
     if log.scenario is not None:
         custom[CUSTOM_SCENARIO] = log.scenario
@@ -398,12 +398,30 @@ def replay(
                 progress(done / count)
         for topic, stamp, data in commands[next_command:]:
             bag.write(name[topic], stamp, data)
-    return ReplaySummary(
-        count,
-        log.start_ns,
-        log.end_ns,
-        {axis: len(p.contacts) for axis, p in prepared.items()},
-    )
+        if loop is not None:  # the loop's contacts are known now that it has run
+            bag.set_custom(CUSTOM_REPLAY, {**info, **contact_record({}, loop)})
+    contacts = contact_record(prepared, loop)['contacts']
+    return ReplaySummary(count, log.start_ns, log.end_ns, contacts)
+
+
+def contact_record(
+    prepared: dict[str, PreparedAxis], loop: sigma_delta.ForceFeedback | None
+) -> dict[str, dict[str, Any]]:
+    """The replay record's ``contacts`` (count per axis) and ``contact_events`` (the first
+    :data:`MAX_EVENTS` per axis, :func:`event_record`): of the force-feedback loop so far when
+    there is one, else of the prepared open-loop motion."""
+    if loop is not None:
+        counts = loop.contacts
+        events = loop.contact_events
+    else:
+        counts = {axis: len(p.contacts) for axis, p in prepared.items()}
+        events = {axis: p.contacts for axis, p in prepared.items()}
+    return {
+        'contacts': counts,
+        'contact_events': {
+            axis: [event_record(e) for e in found[:MAX_EVENTS]] for axis, found in events.items()
+        },
+    }
 
 
 def evaluate(readout: Readout, prepared: dict[str, PreparedAxis], stamps: IntArray) -> Readings:

@@ -23,7 +23,10 @@ with numba (:mod:`mems_accel.readout.loop_kernel`; tens of millions of periods p
 this machine against about a million in pure Python: ``bench/``). Brownian noise
 (``brownian_noise``) enters as a force, white over the loop's Nyquist band and held per period,
 ``sigma_F = sqrt(4 kB T b f_loop / 2)``. A mass that reaches a stop at an edge is pinned there
-(inelastic) and counted.
+(inelastic). Its contacts are reported as the open loop's are (:class:`ContactEvent`): an
+arrival is an edge on a stop whose previous edge was free, at that edge's time, on side +1
+(the electrode, x > 0) or -1, with the impact speed ``|v|`` at that edge before pinning; the
+count is whole, the events are kept up to :data:`MAX_EVENTS` per axis.
 
 Output: the bit stream decimated by a sinc^N (CIC) filter of ratio ``R = f_loop / f_out``, the
 reading ``F_fb / m`` times the decimated density, range ``+-F_fb / m``. An output whose
@@ -34,7 +37,7 @@ the ADC's clip does.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -49,12 +52,15 @@ from ..motion.dynamics import NS_PER_S, FloatArray, Oscillator, discretize
 from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import period_ns
 from ..motion.simulate import evaluate, segment_states
+from ..motion.trajectory import ContactEvent
 from .chain import Readings
 from .loop_kernel import comparator_loop
 
 #: Child seeds of ``noise_seed`` for the loop's force noise: ``spawn_key=(SEED_KEY, axis)``,
 #: apart from the readout's own children so their streams keep their numbers.
 SEED_KEY = 16
+#: Contact events an :class:`AxisLoop` keeps (the count is always whole), as replay's record.
+MAX_EVENTS: Final = 1000
 
 
 #: The open-loop electronics (:mod:`mems_accel.readout.chain`) and their "off" values: the
@@ -143,13 +149,15 @@ class LoopState:
     """What the loop carries from one period to the next (and from one chunk to the next).
 
     ``x_m``, ``v_m_per_s``: the feedback part of the motion; ``previous_m``: the last
-    pick-off; ``integral_m``: the compensator's sum of pick-offs.
+    pick-off; ``integral_m``: the compensator's sum of pick-offs; ``on_stop``: the last edge
+    was on a stop (the next one on it is not an arrival).
     """
 
     x_m: float = 0.0
     v_m_per_s: float = 0.0
     previous_m: float = 0.0
     integral_m: float = 0.0
+    on_stop: bool = False
 
 
 @dataclass(frozen=True)
@@ -163,9 +171,15 @@ class LoopRun:
     displacement_m, velocity_m_per_s
         ``x[n]`` [m] and ``v[n]`` [m/s] at each edge, before the decision.
     contacts
-        Edges at which the mass was on a stop.
+        Arrivals on a stop: edges on a stop whose previous edge was free.
     state
         The state after the last period, to continue from.
+    arrival_edges
+        The first ``max_events`` arrivals' edges, counted from the run's first edge [int64].
+    impact_speeds_m_per_s
+        ``|v|`` at each of those edges before the mass was pinned [m/s].
+    pinned_edges
+        Edges at which the mass was on a stop.
     """
 
     bits: NDArray[np.int8]
@@ -173,6 +187,14 @@ class LoopRun:
     velocity_m_per_s: FloatArray
     contacts: int
     state: LoopState
+    arrival_edges: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    impact_speeds_m_per_s: FloatArray = field(default_factory=lambda: np.zeros(0))
+    pinned_edges: int = 0
+
+    @property
+    def arrival_sides(self) -> IntArray:
+        """The stop of each kept arrival: +1 the electrode (x > 0), -1 the opposite one."""
+        return np.where(self.displacement_m[self.arrival_edges] > 0.0, 1, -1).astype(np.int64)
 
 
 def run_loop(
@@ -188,13 +210,15 @@ def run_loop(
     offset_m: float = 0.0,
     noise_force_n: FloatArray | None = None,
     state: LoopState | None = None,
+    max_events: int = MAX_EVENTS,
 ) -> LoopRun:
     """The sequential part: comparator and feedback over the open-loop motion at the edges.
 
     ``input_x_m``, ``input_v_m_per_s``: the open-loop (feedback-free) state at each edge;
     ``offset_m``: the operating point the pick-off measures from; ``noise_force_n``: a force
     added to the feedback over each period [N]; ``state``: where a previous run ended (None:
-    at rest). Each period is one exact ZOH step; the recurrence is
+    at rest); ``max_events``: the arrivals whose edge and speed are kept (all are counted).
+    Each period is one exact ZOH step; the recurrence is
     :func:`mems_accel.readout.loop_kernel.comparator_loop` (compiled).
     """
     step = discretize(osc, period_ns)
@@ -214,7 +238,9 @@ def run_loop(
     seen = np.empty(size)
     seen_v = np.empty(size)
     start = state or LoopState()
-    (xf, vf, previous, total, _), pinned, _ = comparator_loop(
+    arrivals = np.zeros(max(0, max_events), dtype=np.int64)
+    speeds = np.zeros(arrivals.size)
+    (xf, vf, previous, total, on_stop), pinned, arrived = comparator_loop(
         x_in,
         v_in,
         noise,
@@ -230,15 +256,25 @@ def run_loop(
             float(start.v_m_per_s),
             float(start.previous_m),
             float(start.integral_m),
-            False,
+            bool(start.on_stop),
         ),
         bits=bits,
         seen=seen,
         seen_v=seen_v,
-        arrivals=np.zeros(0, dtype=np.int64),
-        speeds=np.zeros(0),
+        arrivals=arrivals,
+        speeds=speeds,
     )
-    return LoopRun(bits, seen, seen_v, pinned, LoopState(xf, vf, previous, total))
+    kept = min(arrived, arrivals.size)
+    return LoopRun(
+        bits,
+        seen,
+        seen_v,
+        arrived,
+        LoopState(xf, vf, previous, total, on_stop),
+        arrivals[:kept],
+        speeds[:kept],
+        pinned,
+    )
 
 
 def cic_density(
@@ -310,7 +346,7 @@ class AxisLoop:
             )
         seed = np.random.SeedSequence(settings.seed, spawn_key=(SEED_KEY, axis_index))
         self._rng = np.random.default_rng(seed)
-        self._state = LoopState()
+        self._state = LoopState(on_stop=bool(abs(rest.x_m) >= model.stop_m))
         empty = np.zeros(0)
         self.last_run = LoopRun(np.zeros(0, dtype=np.int8), empty, empty, 0, self._state)
         self._next = 0  # the next edge to simulate
@@ -322,7 +358,10 @@ class AxisLoop:
         self._v = np.zeros(0)
         self._edge0 = 0
         self.overloads = 0
+        #: Arrivals on a stop so far (all of them), and the first :data:`MAX_EVENTS` as
+        #: events at their edges (``offset_s`` 0).
         self.contacts = 0
+        self.contact_events: list[ContactEvent] = []
 
     def advance(self, stamps_ns: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Displacement [m], velocity [m/s] at the last edge at or before each stamp, and the
@@ -350,10 +389,18 @@ class AxisLoop:
                 offset_m=self.model.operating_point.displacement_m,
                 noise_force_n=noise,
                 state=self._state,
+                max_events=MAX_EVENTS - len(self.contact_events),
             )
             self._state = run.state
             self.last_run = run
             self.contacts += run.contacts
+            at_ns = edges[run.arrival_edges].tolist()
+            sides = run.arrival_sides.tolist()
+            speeds = run.impact_speeds_m_per_s.tolist()
+            self.contact_events += [
+                ContactEvent(t, 0.0, side, speed)
+                for t, side, speed in zip(at_ns, sides, speeds, strict=True)
+            ]
             self.bits = np.concatenate([self.bits, run.bits])
             if self._x.size:  # the previous run's last edge, for stamps before the first new one
                 self._x = np.concatenate([self._x[-1:], run.displacement_m])
@@ -412,8 +459,13 @@ class ForceFeedback:
 
     @property
     def contacts(self) -> dict[str, int]:
-        """Loop edges with the mass on a stop so far, per axis."""
+        """Arrivals on a stop so far, per axis (all of them)."""
         return {axis: loop.contacts for axis, loop in self.loops.items()}
+
+    @property
+    def contact_events(self) -> dict[str, tuple[ContactEvent, ...]]:
+        """The first :data:`MAX_EVENTS` arrivals per axis, at their loop edges."""
+        return {axis: tuple(loop.contact_events) for axis, loop in self.loops.items()}
 
     def block(self, stamps_ns: IntArray) -> tuple[Readings, FloatArray]:
         """Readings and velocity [m/s] at the stamps (rows: stamps, columns: x, y, z)."""
@@ -429,7 +481,8 @@ class ForceFeedback:
 
 @dataclass(frozen=True)
 class ForceFeedbackResult:
-    """Per axis at the output stamps: the state at the last edge, the reading [m/s^2]."""
+    """Per axis at the output stamps: the state at the last edge, the reading [m/s^2]; the
+    overloads, the arrivals on a stop (count, and the first :data:`MAX_EVENTS` as events)."""
 
     displacement_m: FloatArray
     velocity_m_per_s: FloatArray
@@ -437,6 +490,7 @@ class ForceFeedbackResult:
     overloads: int
     contacts: int
     run: LoopRun
+    contact_events: tuple[ContactEvent, ...] = ()
 
 
 def simulate_axis(
@@ -462,7 +516,9 @@ def simulate_axis(
     )
     x, v, a = loop.advance(stamps_ns)
     run = loop.last_run
-    return ForceFeedbackResult(x, v, a, loop.overloads, loop.contacts, run)
+    return ForceFeedbackResult(
+        x, v, a, loop.overloads, loop.contacts, run, tuple(loop.contact_events)
+    )
 
 
 def in_band_noise_mps2_per_rthz(

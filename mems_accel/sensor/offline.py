@@ -58,7 +58,8 @@ class SimulationResult:
     acceleration_mps2
         The statically calibrated reading ``(k / m) x`` [m/s^2] (the Imu value).
     contacts
-        Per axis, every time the proof mass reached a stop.
+        Per axis, every time the proof mass reached a stop (in force feedback: at a loop
+        edge, the first :data:`~mems_accel.readout.sigma_delta.MAX_EVENTS`).
     overloads
         Per axis, outputs of the force-feedback loop on its end code (beyond ``+-F_fb / m``;
         empty in open loop, where the ADC's clip is the readout's ``clipped``).
@@ -222,6 +223,8 @@ class Sensor:
         Displacement and velocity are those at the last loop edge at or before each stamp
         (the stamps of an output rate that divides the loop rate are edges); capacitance is
         plate 1's, ``eps0 A / (d0 - x)`` (plate 2 follows, ``1/C1 + 1/C2 = 2 d0 / (eps0 A)``).
+        ``contacts`` are the loop's arrivals on a stop, at their loop edges (the first
+        :data:`~mems_accel.readout.sigma_delta.MAX_EVENTS` per axis).
         """
         if stamps.size and int(stamps.min()) < start_ns:
             raise CommandError('output stamps must not precede start_ns')
@@ -239,7 +242,7 @@ class Sensor:
             velocity_m_per_s=v,
             capacitance_f=readings.capacitance_f,
             acceleration_mps2=readings.acceleration_mps2,
-            contacts={axis: () for axis in AXES},
+            contacts=loop.contact_events,
             overloads=loop.overloads,
         )
 
