@@ -3,10 +3,11 @@
 The comparator recurrence as shipped (:func:`mems_accel.readout.sigma_delta.run_loop`, which
 calls the numba kernel of :mod:`mems_accel.readout.loop_kernel`) against the same recurrence
 run by CPython (the kernel's ``py_func``: the same source, not compiled), bits asserted equal;
-the whole ``Sensor.simulate`` of three axes in force feedback; and, each in fresh processes
-(median of ``--repeat``): ``import numba``, the import of the loop's module (numba is not
-imported with it), and the kernel's first call with an empty on-disk cache (compile) and with
-a filled one (load), in a temporary ``NUMBA_CACHE_DIR``. One row per case.
+the kernel with a 255-level quantizer; the whole ``Sensor.simulate`` of three axes in force
+feedback; and, each in fresh processes (median of ``--repeat``): ``import numba``, the import
+of the loop's module (numba is not imported with it), and the kernel's first call with an
+empty on-disk cache (compile) and with a filled one (load), in a temporary
+``NUMBA_CACHE_DIR``. One row per case.
 
     python bench/bench_sigma_delta.py [--periods 1000000] [--repeat 3]
 """
@@ -126,6 +127,8 @@ def main() -> None:
             settings.integral_gain,
             model.stop_m,
             0.0,
+            2,
+            1.0,
             0.0,
             0.0,
             0.0,
@@ -139,9 +142,24 @@ def main() -> None:
         )
         return bits
 
+    def multi_bit() -> np.ndarray:
+        return sd.run_loop(
+            model.oscillator,
+            settings.period_ns,
+            x_in,
+            v_in,
+            force_n=force,
+            lead=settings.lead,
+            integral_gain=settings.integral_gain,
+            stop_m=model.stop_m,
+            levels=255,
+            full_scale_m=settings.quantizer_full_scale_m(model),
+        ).bits
+
     import numba
 
     shipped()  # compile or load the kernel: its one-off costs are timed below
+    multi_bit()
     cases = {
         f'run_loop, numba {numba.__version__} kernel (shipped)': shipped,
         'the same recurrence in CPython (py_func)': python,
@@ -159,6 +177,13 @@ def main() -> None:
         assert np.array_equal(bits, reference), name
         rates[name] = args.periods / statistics.median(times)
         print(f'| {name} | {args.periods:.0e} | {rates[name]:.3g} |')
+    times = []
+    for _ in range(args.repeat):
+        start = time.perf_counter()
+        multi_bit()
+        times.append(time.perf_counter() - start)
+    rate = args.periods / statistics.median(times)
+    print(f'| run_loop, 255 levels (int16 codes) | {args.periods:.0e} | {rate:.3g} |')
     stamps = np.arange(0, args.periods * 1000, 1_000_000)
     commands = Commands(stamps_ns=[0], values=[[100.0, -50.0, 20.0]])
     start = time.perf_counter()

@@ -64,6 +64,8 @@ mems_accel:
     loop_lead: 0.8                    # compensator x[n] - a x[n-1] + k_i sum x
     loop_integral_gain: 0.001
     cic_order: 3                      # sinc^N decimator to output_rate_hz
+    loop_quantizer_levels: 2          # 2: 1-bit comparator; 3..255: multi-level feedback
+    loop_quantizer_full_scale: 4.0    # multi-level: y at the top level / (F_fb h^2 / 2 m)
     x:
       stiffness_n_per_m: 0.0
       proof_mass_kg: 0.0

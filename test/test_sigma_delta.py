@@ -101,6 +101,8 @@ def _reference_loop(
     offset_m: float,
     noise: np.ndarray | None,
     state: sd.LoopState,
+    levels: int = 2,
+    full_scale_m: float = 0.0,
 ):
     """The recurrence in pure Python, written from the module's docstring (the loop as it was
     before it was compiled): bits, x, v at each edge, the state, the edges on a stop, and the
@@ -129,8 +131,14 @@ def _reference_loop(
         seen_v.append(vin + vf)
         e = x - offset_m
         total += e
-        bit = 1 if e - lead * previous + integral_gain * total >= 0.0 else -1
-        u = f - bit * force_n
+        y = e - lead * previous + integral_gain * total
+        if levels == 2:
+            bit = 1 if y >= 0.0 else -1
+            u = f - bit * force_n
+        else:
+            k = math.floor((y / full_scale_m + 1.0) * (0.5 * (levels - 1)) + 0.5)
+            bit = 2 * min(max(k, 0), levels - 1) - (levels - 1)
+            u = f - (bit / (levels - 1)) * force_n
         previous = e
         bits.append(bit)
         xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
@@ -140,11 +148,13 @@ def _reference_loop(
 @pytest.mark.parametrize('fraction', [0.3, -0.9, 1.6, -12.0])
 @pytest.mark.parametrize('noisy', [False, True])
 @pytest.mark.parametrize('tight', [False, True])
+@pytest.mark.parametrize('levels', [2, 6, 255])
 def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
-    fraction: float, noisy: bool, tight: bool
+    fraction: float, noisy: bool, tight: bool, levels: int
 ) -> None:
     """Bits, motion and state equal to the last bit, over inputs inside and beyond the range
-    (the mass on the stops), with and without force noise, from rest and from a state."""
+    (the mass on the stops), with and without force noise, from rest and from a state, for
+    the comparator and two multi-level quantizers."""
     osc = MODEL.oscillator
     h = SETTINGS.period_ns
     count = 4000
@@ -161,12 +171,17 @@ def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
         'integral_gain': 1e-3,
         'stop_m': stop,
         'offset_m': 1e-10 if tight else 0.0,
+        'levels': levels,
+        'full_scale_m': SETTINGS.quantizer_full_scale_m(MODEL),
     }
     run = sd.run_loop(osc, h, x_in, v_in, noise_force_n=noise, state=start, max_events=7, **kwargs)
     bits, seen, seen_v, state, pinned, arrivals = _reference_loop(
         osc, h, x_in, v_in, noise=noise, state=start, **kwargs
     )
     np.testing.assert_array_equal(run.bits, bits)
+    assert run.bits.dtype == (np.int8 if levels == 2 else np.int16)
+    if levels > 2 and abs(fraction) < 1.0 and not noisy:  # inside the range: inner levels
+        assert np.unique(run.bits).size > 2
     np.testing.assert_array_equal(run.displacement_m, seen)
     np.testing.assert_array_equal(run.velocity_m_per_s, seen_v)
     assert (
@@ -182,7 +197,9 @@ def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
     assert run.impact_speeds_m_per_s.tolist() == [v for _, v in arrivals[:7]]
     sides = [1 if seen[n] > 0 else -1 for n, _ in arrivals[:7]]
     assert run.arrival_sides.tolist() == sides
-    if tight or fraction == -12.0:  # 12 FS: m a beyond k stop (6.5 FS), onto the stop
+    # 12 FS: m a beyond k stop (6.5 FS), onto the stop; a 2 nm stop: inside the 1-bit limit
+    # cycle, and reached by the noise (a many-level loop holds the mass closer without it)
+    if fraction == -12.0 or (tight and (noisy or levels == 2)):
         assert pinned > 0 and arrivals
     if tight and noisy and fraction > -12.0:  # -12 FS holds the mass on its stop
         assert len(arrivals) > 7  # on and off the stops, past the cap
@@ -601,3 +618,91 @@ def test_replay_reports_the_loops_contacts_without_the_open_loop(
     }
     assert record['contact_events'] == expected
     assert record['contact_events']['x'][0]['side'] == 1
+
+
+def _multi_bit(levels: int, **extra: object) -> tuple[Sensor, sd.LoopSettings]:
+    sensor = Sensor.from_values({**LOOP, 'loop_quantizer_levels': levels, **extra})
+    return sensor, sd.LoopSettings.of(sensor.params)
+
+
+@pytest.mark.parametrize('levels', [3, 16, 255])
+def test_multi_bit_dc_transfer_is_the_commanded_acceleration(levels: int) -> None:
+    """The density of L-level codes, sum(b) / (R^N (L - 1)), times F_fb / m: the command;
+    the same range (+-F_fb / m, end code beyond it) and the mass held near the centre."""
+    sensor, settings = _multi_bit(levels)
+    assert settings.range_mps2(sensor.axes['x']) == FULL  # the range does not move
+    a = 0.3 * FULL
+    stamps = np.arange(0, 60 * MS, MS)
+    target = [a, -a, 0.97 * FULL]
+    result = sensor.simulate(stamps, accel_mps2=Commands(stamps_ns=[0], values=[target]))
+    settled = result.acceleration_mps2[10:]
+    # measured at most 3.6e-10 FS (mean) and 1.8e-8 FS (each output), both at L = 3
+    np.testing.assert_allclose(settled.mean(axis=0), target, rtol=0, atol=1e-6 * FULL)
+    assert np.abs(settled - target).max() < 1e-4 * FULL
+    assert result.overloads == {'x': 0, 'y': 0, 'z': 0}
+    # settled, the mass stays within 2 feedback steps F_fb h^2 / (2 m) (1-bit: 25; measured
+    # 1.27 at L = 3, 0.34 at 16, 0.004 at 255): the quantizer's finer force holds it closer
+    held = np.abs(result.displacement_m[30:, 0]).max()
+    assert held < 2 * FULL / 1e12 / 2, held
+    beyond = sensor.simulate(
+        np.arange(0, 30 * MS, MS), accel_mps2=Commands(stamps_ns=[0], values=[[1.2 * FULL, 0, 0]])
+    )
+    assert beyond.overloads['x'] >= 25
+    np.testing.assert_allclose(beyond.acceleration_mps2[10:, 0], FULL, rtol=1e-12)
+
+
+def _linear_in_band_noise(sensor: Sensor, settings: sd.LoopSettings, levels: int) -> float:
+    """The in-band noise of a linear loop with white quantization error: a uniform step
+    ``2 / (L - 1)`` of the level, variance ``step^2 / 12``, one-sided density ``2 var / f_loop``,
+    shaped by ``NTF = 1 / (1 + C(z) P(z) F_fb / y_fs)``; ``P``: the exact ZOH plant from force to
+    x, ``C = 1 - a z^-1 + k_i / (1 - z^-1)``; averaged over the band that
+    :func:`sd.in_band_noise_mps2_per_rthz` averages (its Welch bins from the third to 500 Hz)."""
+    from mems_accel.motion.dynamics import discretize
+
+    model = sensor.axes['x']
+    step = discretize(model.oscillator, settings.period_ns)
+    h = 1.0 / settings.rate_hz
+    freqs = np.fft.rfftfreq(2**14, h)
+    f = freqs[(freqs >= 2.5 * freqs[1]) & (freqs <= 500.0)]
+    z = np.exp(2j * np.pi * f * h)
+    plant = np.array(
+        [np.linalg.solve(w * np.eye(2) - step.state_matrix, step.input_now)[0] for w in z]
+    )
+    compensator = 1.0 - settings.lead / z + settings.integral_gain / (1.0 - 1.0 / z)
+    gain = settings.feedback_force_n(model) / settings.quantizer_full_scale_m(model)
+    ntf = 1.0 / (1.0 + compensator * plant * gain)
+    variance = (2.0 / (levels - 1)) ** 2 / 12.0
+    full = settings.range_mps2(model)
+    return float(np.sqrt(np.mean(full**2 * 2.0 * variance * h * np.abs(ntf) ** 2)))
+
+
+def test_multi_bit_in_band_noise_drops_with_the_levels_as_linear_theory() -> None:
+    """More levels, less in-band quantization noise: against the linear loop's prediction
+    (white error of step 2 / (L - 1) through the NTF; measured 1.21, 1.02, 1.12 times it at
+    L = 17, 65, 255), and far below the 1-bit loop's (which no linear model describes)."""
+    noise = {}
+    for levels in (2, 17, 65, 255):
+        sensor, settings = _multi_bit(levels)
+        noise[levels] = sd.in_band_noise_mps2_per_rthz(
+            sensor.axes['x'], settings, output_rate_hz=1e3
+        )
+        if levels > 2:
+            predicted = _linear_in_band_noise(sensor, settings, levels)
+            assert 0.7 < noise[levels] / predicted < 1.6, (levels, noise[levels] / predicted)
+    assert noise[2] > 4 * noise[17] > 4 * 2 * noise[65] > 4 * 2 * 2 * noise[255]
+
+
+def test_quantizer_levels_are_checked_by_name() -> None:
+    for bad in (1, 256):
+        with pytest.raises(ParameterError, match='loop_quantizer_levels'):
+            Sensor.from_values({**LOOP, 'loop_quantizer_levels': bad})
+    with pytest.raises(ParameterError, match='loop_quantizer_full_scale'):
+        Sensor.from_values({**LOOP, 'loop_quantizer_full_scale': 1.0})
+    # two levels: the comparator, whatever the full scale (it has no scale)
+    _, wide = _multi_bit(2, loop_quantizer_full_scale=100.0)
+    stamps = np.arange(0, 5 * MS, MS)
+    segments = InputSegments.constant(0, MODEL.proof_mass_kg * 0.3 * FULL)
+    kwargs = {'start_ns': 0, 'output_rate_hz': 1e3, 'axis_index': 0}
+    one = sd.simulate_axis(MODEL, segments, wide, stamps, **kwargs)
+    other = sd.simulate_axis(MODEL, segments, SETTINGS, stamps, **kwargs)
+    np.testing.assert_array_equal(one.run.bits, other.run.bits)

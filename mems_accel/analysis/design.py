@@ -148,6 +148,7 @@ def loop_figures(params: SensorParams, model: AxisModel, *, rate_hz: float) -> d
         'loop_sensitivity_per_mps2': 1.0 / full,
         'decimation_ratio': settings.ratio(rate_hz),
         'cic_order': settings.cic_order,
+        'loop_quantizer_levels': settings.quantizer_levels,
         'loop_step_displacement_m': full / settings.rate_hz**2 / 2.0,
         'loop_quantization_noise_mps2_per_rthz': quantization,
         'loop_noise_over_brownian': quantization / brownian if brownian else None,

@@ -595,8 +595,9 @@ _DEVICE: Final = (
         unit='',
         choices=('open_loop', 'force_feedback'),
         description='open_loop: the reading is the calibrated displacement; force_feedback: a '
-        '1-bit electromechanical sigma-delta loop at loop_rate_hz holds the mass at the centre '
-        'with +-F_fb and the reading is F_fb / m times the sinc^N-decimated bit density',
+        '1-bit (or loop_quantizer_levels) electromechanical sigma-delta loop at loop_rate_hz '
+        'holds the mass at the centre with +-F_fb and the reading is F_fb / m times the '
+        'sinc^N-decimated bit density',
     ),
     ParamSpec(
         name='loop_rate_hz',
@@ -641,6 +642,27 @@ _DEVICE: Final = (
         minimum=1,
         maximum=6,
         description='order N of the sinc^N (CIC) decimator from loop_rate_hz to the output rate',
+    ),
+    ParamSpec(
+        name='loop_quantizer_levels',
+        default=2,
+        unit='',
+        minimum=2,
+        maximum=255,
+        description='levels L of the loop quantizer: 2 is the 1-bit comparator (+-F_fb); L > 2 '
+        'a uniform quantizer of the compensator output to the forces d F_fb, d = -1, '
+        '-1 + 2/(L-1), ..., 1 (sqrt(abs(d)) V_fb on the electrode of its sign)',
+    ),
+    ParamSpec(
+        name='loop_quantizer_full_scale',
+        default=4.0,
+        unit='',
+        minimum=1.5,
+        maximum=1.0e4,
+        description='with loop_quantizer_levels > 2: the compensator output at the top level, '
+        'in units of F_fb h^2 / (2 m) (the displacement one full-scale loop period h gives the '
+        'free mass); with loop_lead 0.8 the loop is stable above 1.03 and best damped near 4 '
+        '(no effect with 2 levels)',
     ),
 )
 
@@ -1142,6 +1164,8 @@ class SensorParams:
     loop_lead: float = 0.8
     loop_integral_gain: float = 1.0e-3
     cic_order: int = 3
+    loop_quantizer_levels: int = 2
+    loop_quantizer_full_scale: float = 4.0
     x: AxisOverrides = field(default_factory=AxisOverrides)
     y: AxisOverrides = field(default_factory=AxisOverrides)
     z: AxisOverrides = field(default_factory=AxisOverrides)

@@ -10,17 +10,21 @@ edge ``n``, with the feedback part of the motion ``(xf, vf)``:
    ``(xf, vf) = (x - x_in[n], -v_in[n])`` (pinned, inelastic); an edge on the stop whose
    previous edge was free is an arrival, recorded with its impact speed ``|v_in[n] + vf|``
    taken before pinning;
-2. ``e = x - offset``, ``total += e``, ``b = +1`` if ``e - lead prev + k_i total >= 0``
-   else ``-1``, ``u = noise[n] - b F_fb``, ``prev = e``;
+2. ``e = x - offset``, ``total += e``, ``y = e - lead prev + k_i total``, ``prev = e``; with
+   2 levels the comparator ``b = +1`` if ``y >= 0`` else ``-1``, ``u = noise[n] - b F_fb``;
+   with ``L > 2`` levels the uniform quantizer of full scale ``y_fs``:
+   ``k = clip(floor((y / y_fs + 1) (L - 1) / 2 + 1/2), 0, L - 1)``, the code
+   ``b = 2 k - (L - 1)`` (odd integers for even L, even ones with a zero for odd L) and
+   ``u = noise[n] - (b / (L - 1)) F_fb``;
 3. one exact ZOH step: ``(xf, vf) = A (xf, vf) + g u``.
 
-numba is imported on the first call, not with the module (importing it costs 0.3-0.6 s, which
-the open-loop paths and the command-line tools do not need; measurements in
+numba is imported on the first call, not with the module (importing it costs about 0.3 s,
+which the open-loop paths and the command-line tools do not need; measurements in
 ``docs/benchmarks.md``). The compiled code is cached on disk (``cache=True``): in
 ``NUMBA_CACHE_DIR`` if set, else the package's ``__pycache__`` when that is writable, else
 numba's user-wide cache (``~/.cache/numba``), so only the first process compiles (about
-0.4 s) and later
-ones load it (about 0.1 s); with no writable place at all it compiles in memory in every
+0.45 s; once for int8 bits, once for the int16 codes of a multi-level quantizer) and later
+ones load it (about 0.12 s); with no writable place at all it compiles in memory in every
 process (:func:`kernel`). Processes that compile at once each write complete files, replaced
 atomically: the last one wins, and every one of them is right.
 """
@@ -50,12 +54,14 @@ def _comparator_loop(
     integral_gain: float,
     stop_m: float,
     offset_m: float,
+    levels: int,
+    full_scale_m: float,
     xf: float,
     vf: float,
     previous: float,
     total: float,
     on_stop: bool,
-    bits: NDArray[np.int8],
+    bits: NDArray[np.signedinteger[Any]],
     seen: NDArray[np.float64],
     seen_v: NDArray[np.float64],
     arrivals: NDArray[np.int64],
@@ -65,6 +71,8 @@ def _comparator_loop(
     a11, a12, a21, a22 = matrix
     g1, g2 = gain
     capacity = arrivals.size
+    steps = levels - 1
+    half = 0.5 * steps
     pinned = 0
     count = 0
     for n in range(x_in.size):
@@ -88,12 +96,19 @@ def _comparator_loop(
         seen_v[n] = vin + vf
         e = x - offset_m
         total += e
-        if e - lead * previous + integral_gain * total >= 0.0:
-            bits[n] = 1
-            u = noise[n] - force_n
+        y = e - lead * previous + integral_gain * total
+        if levels == 2:  # the comparator
+            if y >= 0.0:
+                bits[n] = 1
+                u = noise[n] - force_n
+            else:
+                bits[n] = -1
+                u = noise[n] + force_n
         else:
-            bits[n] = -1
-            u = noise[n] + force_n
+            k = min(max(math.floor((y / full_scale_m + 1.0) * half + 0.5), 0), steps)
+            code = 2 * k - steps
+            bits[n] = code
+            u = noise[n] - (code / steps) * force_n
         previous = e
         xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
     return xf, vf, previous, total, on_stop, pinned, count
@@ -132,8 +147,10 @@ def comparator_loop(
     integral_gain: float,
     stop_m: float,
     offset_m: float,
+    levels: int = 2,
+    full_scale_m: float = 1.0,
     state: State,
-    bits: NDArray[np.int8],
+    bits: NDArray[np.signedinteger[Any]],
     seen: NDArray[np.float64],
     seen_v: NDArray[np.float64],
     arrivals: NDArray[np.int64],
@@ -152,11 +169,14 @@ def comparator_loop(
     force_n, lead, integral_gain, stop_m, offset_m
         ``F_fb`` [N], the lead zero, ``k_i``, the travel to a stop [m], the operating point
         the pick-off measures from [m].
+    levels, full_scale_m
+        The quantizer's levels L (2: the comparator) and, for L > 2, its full scale
+        ``y_fs`` [m] (the compensator output at the top level).
     state
         ``(xf, vf, previous, total, on_stop)`` where the previous call ended.
     bits, seen, seen_v
-        Out (size n): the decisions, the displacement and velocity at each edge (after
-        pinning).
+        Out (size n): the decisions (codes ``b``, int8 for 2 levels, int16 beyond), the
+        displacement and velocity at each edge (after pinning).
     arrivals, speeds
         Out: the edge indices and impact speeds [m/s] of the first ``arrivals.size``
         arrivals on a stop.
@@ -178,6 +198,8 @@ def comparator_loop(
         integral_gain,
         stop_m,
         offset_m,
+        levels,
+        full_scale_m,
         *state,
         bits,
         seen,

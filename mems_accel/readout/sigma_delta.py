@@ -1,4 +1,5 @@
-"""Closed-loop electrostatic force feedback: a 1-bit electromechanical sigma-delta loop.
+"""Closed-loop electrostatic force feedback: an electromechanical sigma-delta loop (1-bit, or
+multi-bit with ``loop_quantizer_levels``).
 
 Per axis, at every edge ``t_n = t0 + n h`` of the loop clock (``h = 1 / loop_rate_hz``):
 
@@ -8,8 +9,15 @@ Per axis, at every edge ``t_n = t0 + n h`` of the loop clock (``h = 1 / loop_rat
 2. compensator (PI-lead, per period): ``y[n] = x[n] - a x[n-1] + k_i sum_(j<=n) x[j]``, the lead
    zero ``a`` (``loop_lead``) damps the mass's double integration, the integrator (``k_i``,
    ``loop_integral_gain``) removes the DC error ``k x_mean / F_fb`` that a lead alone leaves;
-3. comparator: ``b[n] = +1`` if ``y[n] >= 0`` else ``-1``;
-4. feedback: the force ``-b[n] F_fb`` held over ``[t_n, t_(n+1))``, with
+3. comparator: ``b[n] = +1`` if ``y[n] >= 0`` else ``-1``; or, with ``L > 2`` levels
+   (``loop_quantizer_levels``), the uniform quantizer of full scale
+   ``y_fs = Phi F_fb h^2 / (2 m)`` (``Phi``: ``loop_quantizer_full_scale``, in units of the
+   displacement one full-scale period gives the free mass): the level
+   ``k = clip(floor((y / y_fs + 1) (L - 1) / 2 + 1/2), 0, L - 1)`` and the code
+   ``b[n] = 2 k - (L - 1)``, i.e. the level ``d = b / (L - 1)`` in ``[-1, 1]``, steps
+   ``2 / (L - 1)`` (mid-rise for even L, mid-tread, with a zero, for odd L);
+4. feedback: the force ``-d[n] F_fb`` (``d = b`` with 2 levels) held over
+   ``[t_n, t_(n+1))``, with
    ``F_fb = eps0 A V_fb^2 / (2 d0^2)`` (``feedback_voltage_v`` on the electrode the mass moved
    away from, taken at the centre: the loop holds ``|x| << d0``, and the relative error of the
    force is ``2 |x| / d0``).
@@ -28,17 +36,22 @@ arrival is an edge on a stop whose previous edge was free, at that edge's time, 
 (the electrode, x > 0) or -1, with the impact speed ``|v|`` at that edge before pinning; the
 count is whole, the events are kept up to :data:`MAX_EVENTS` per axis.
 
-Output: the bit stream decimated by a sinc^N (CIC) filter of ratio ``R = f_loop / f_out``, the
-reading ``F_fb / m`` times the decimated density, range ``+-F_fb / m``. An output whose
-``N (R - 1) + 1`` bits all agree is on the end code (density +-1) and counts as an overload, as
-the ADC's clip does.
+A multi-level force is electrostatic too, so quadratic in the voltage: level ``d`` is
+``sqrt(|d|) V_fb`` on the electrode of its sign, ``eps0 A (sqrt(|d|) V_fb)^2 / (2 d0^2) =
+|d| F_fb`` (a square-root-spaced feedback DAC; ``docs/physics.md`` also gives the
+pulse-width alternative), held over the period like the 1-bit force.
+
+Output: the code stream decimated by a sinc^N (CIC) filter of ratio ``R = f_loop / f_out``,
+the reading ``F_fb / m`` times the decimated density ``sum(b) / (R^N (L - 1))``, range
+``+-F_fb / m``. An output whose ``N (R - 1) + 1`` codes are all at one end is on the end code
+(density +-1) and counts as an overload, as the ADC's clip does.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Final
+from dataclasses import dataclass, field, replace
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -85,6 +98,8 @@ class LoopSettings:
     cic_order: int = 3
     brownian: bool = False
     seed: int = 0
+    quantizer_levels: int = 2
+    quantizer_full_scale: float = 4.0
 
     @classmethod
     def of(cls, params: SensorParams) -> LoopSettings:
@@ -119,6 +134,8 @@ class LoopSettings:
             cic_order=params.cic_order,
             brownian=params.brownian_noise,
             seed=params.noise_seed,
+            quantizer_levels=params.loop_quantizer_levels,
+            quantizer_full_scale=params.loop_quantizer_full_scale,
         )
 
     @property
@@ -138,6 +155,16 @@ class LoopSettings:
     def range_mps2(self, model: AxisModel) -> float:
         """Full scale ``F_fb / m`` [m/s^2]."""
         return self.feedback_force_n(model) / model.proof_mass_kg
+
+    def quantizer_full_scale_m(self, model: AxisModel) -> float:
+        """``y_fs = Phi F_fb h^2 / (2 m)`` [m]: the compensator output at the top level."""
+        h_s = self.period_ns / NS_PER_S
+        return (
+            self.quantizer_full_scale
+            * self.feedback_force_n(model)
+            * h_s**2
+            / (2.0 * model.proof_mass_kg)
+        )
 
     def ratio(self, output_rate_hz: float) -> int:
         """The decimation ratio ``R = round(f_loop / f_out)`` (at least 1)."""
@@ -167,7 +194,8 @@ class LoopRun:
     Attributes
     ----------
     bits
-        Comparator decisions ``b[n]`` (+1: the force pushed toward -x) [int8].
+        Comparator decisions ``b[n]`` (+1: the force pushed toward -x) [int8]; with
+        ``L > 2`` levels the quantizer's codes ``b[n]``, level ``b / (L - 1)`` [int16].
     displacement_m, velocity_m_per_s
         ``x[n]`` [m] and ``v[n]`` [m/s] at each edge, before the decision.
     contacts
@@ -182,7 +210,7 @@ class LoopRun:
         Edges at which the mass was on a stop.
     """
 
-    bits: NDArray[np.int8]
+    bits: NDArray[np.signedinteger[Any]]
     displacement_m: FloatArray
     velocity_m_per_s: FloatArray
     contacts: int
@@ -211,13 +239,17 @@ def run_loop(
     noise_force_n: FloatArray | None = None,
     state: LoopState | None = None,
     max_events: int = MAX_EVENTS,
+    levels: int = 2,
+    full_scale_m: float = 0.0,
 ) -> LoopRun:
     """The sequential part: comparator and feedback over the open-loop motion at the edges.
 
     ``input_x_m``, ``input_v_m_per_s``: the open-loop (feedback-free) state at each edge;
     ``offset_m``: the operating point the pick-off measures from; ``noise_force_n``: a force
     added to the feedback over each period [N]; ``state``: where a previous run ended (None:
-    at rest); ``max_events``: the arrivals whose edge and speed are kept (all are counted).
+    at rest); ``max_events``: the arrivals whose edge and speed are kept (all are counted);
+    ``levels``: the quantizer's (2: the comparator), ``full_scale_m``: its ``y_fs`` [m]
+    (needed with more than 2 levels).
     Each period is one exact ZOH step; the recurrence is
     :func:`mems_accel.readout.loop_kernel.comparator_loop` (compiled).
     """
@@ -234,7 +266,12 @@ def run_loop(
         if noise_force_n is None
         else np.ascontiguousarray(noise_force_n, dtype=np.float64)
     )
-    bits = np.empty(size, dtype=np.int8)
+    if not 2 <= levels <= 255 or (levels > 2 and not full_scale_m > 0.0):
+        raise MemsAccelError(
+            f'run_loop: {levels} levels with full scale {full_scale_m:g} m: need 2..255 '
+            'levels and, beyond 2, a positive full scale'
+        )
+    bits = np.empty(size, dtype=np.int8 if levels == 2 else np.int16)
     seen = np.empty(size)
     seen_v = np.empty(size)
     start = state or LoopState()
@@ -251,6 +288,8 @@ def run_loop(
         integral_gain=float(integral_gain),
         stop_m=float(stop_m),
         offset_m=float(offset_m),
+        levels=int(levels),
+        full_scale_m=float(full_scale_m) if levels > 2 else 1.0,
         state=(
             float(start.x_m),
             float(start.v_m_per_s),
@@ -278,14 +317,20 @@ def run_loop(
 
 
 def cic_density(
-    bits: NDArray[np.int8], indices: IntArray, *, ratio: int, order: int
+    bits: NDArray[np.signedinteger[Any]],
+    indices: IntArray,
+    *,
+    ratio: int,
+    order: int,
+    levels: int = 2,
 ) -> FloatArray:
     """The sinc^N (CIC) decimator's output at ``indices`` of the bit stream, as a density.
 
     ``N`` integrators (cumulative sums, in int64 with the wrap-around of hardware CICs, exact
     because the result is small) and the N-th difference with lag R at each output,
     ``y[n] = sum_j (-1)^j C(N, j) I_N[n - j R]`` (``I_N = 0`` before the first bit), divided by
-    the gain ``R^N``: the moving average of length R applied N times, ``[-1, 1]``. The N-th
+    the gain ``R^N`` and by ``L - 1`` (``levels``: codes ``b`` of a multi-level quantizer,
+    level ``b / (L - 1)``): the moving average of length R applied N times, ``[-1, 1]``. The N-th
     difference cancels any polynomial of degree below N, so a stream that starts later than
     the first bit gives the same outputs at every index at least ``N R`` into it.
     """
@@ -298,7 +343,7 @@ def cic_density(
             at = indices - j * ratio
             values = np.where(at >= 0, state[np.maximum(at, 0)], 0)
             out += (-1) ** j * math.comb(order, j) * values
-    return np.asarray(out / float(ratio) ** order, dtype=np.float64)
+    return np.asarray(out / float(ratio) ** order / (levels - 1), dtype=np.float64)
 
 
 class AxisLoop:
@@ -390,6 +435,8 @@ class AxisLoop:
                 noise_force_n=noise,
                 state=self._state,
                 max_events=MAX_EVENTS - len(self.contact_events),
+                levels=self.settings.quantizer_levels,
+                full_scale_m=self.settings.quantizer_full_scale_m(self.model),
             )
             self._state = run.state
             self.last_run = run
@@ -411,7 +458,13 @@ class AxisLoop:
                 self._edge0 = self._next
             self._next = last + 1
         local = indices - self.first_bit
-        density = cic_density(self.bits, local, ratio=self.ratio, order=self.settings.cic_order)
+        density = cic_density(
+            self.bits,
+            local,
+            ratio=self.ratio,
+            order=self.settings.cic_order,
+            levels=self.settings.quantizer_levels,
+        )
         self.overloads += int(np.count_nonzero(np.abs(density) >= 1.0))
         here = indices - self._edge0
         x, v = self._x[here], self._v[here]
@@ -540,13 +593,7 @@ def in_band_noise_mps2_per_rthz(
     t_ns = np.arange(periods, dtype=np.int64) * h
     values = full * (0.2 + 0.3 * np.sin(2.0 * np.pi * f0 * t_ns / NS_PER_S))
     segments = hold_commands(t_ns[::4], values[::4], 'foh').scaled(model.proof_mass_kg)
-    silent = LoopSettings(
-        rate_hz=settings.rate_hz,
-        feedback_voltage_v=settings.feedback_voltage_v,
-        lead=settings.lead,
-        integral_gain=settings.integral_gain,
-        cic_order=settings.cic_order,
-    )
+    silent = replace(settings, brownian=False, seed=0)
     out = simulate_axis(
         model,
         segments,
@@ -556,7 +603,8 @@ def in_band_noise_mps2_per_rthz(
         output_rate_hz=output_rate_hz,
         axis_index=0,
     )
-    y = out.run.bits[periods // 4 :].astype(np.float64) * full
+    levels = out.run.bits[periods // 4 :].astype(np.float64) / (settings.quantizer_levels - 1)
+    y = levels * full
     t = np.arange(y.size) / settings.rate_hz
     columns = [np.ones_like(t)]
     for n in range(1, 6):
