@@ -102,7 +102,7 @@ def main() -> None:
     (a11, a12), (a21, a22) = step.state_matrix.tolist()
     g1, g2 = step.input_now.tolist()
 
-    def shipped() -> np.ndarray:
+    def shipped(levels: int = 2) -> np.ndarray:
         return sd.run_loop(
             model.oscillator,
             settings.period_ns,
@@ -112,6 +112,8 @@ def main() -> None:
             lead=settings.lead,
             integral_gain=settings.integral_gain,
             stop_m=model.stop_m,
+            levels=levels,
+            full_scale_m=settings.quantizer_full_scale_m(model),
         ).bits
 
     def python() -> np.ndarray:
@@ -143,18 +145,7 @@ def main() -> None:
         return bits
 
     def multi_bit() -> np.ndarray:
-        return sd.run_loop(
-            model.oscillator,
-            settings.period_ns,
-            x_in,
-            v_in,
-            force_n=force,
-            lead=settings.lead,
-            integral_gain=settings.integral_gain,
-            stop_m=model.stop_m,
-            levels=255,
-            full_scale_m=settings.quantizer_full_scale_m(model),
-        ).bits
+        return shipped(255)
 
     import numba
 

@@ -508,6 +508,13 @@ SWINGS = Commands(
 )
 
 
+def _swinging_loop(output_rate_hz: float) -> sd.ForceFeedback:
+    segments = SENSOR.input_segments(accel_mps2=SWINGS)
+    return sd.ForceFeedback(
+        SENSOR.axes, SETTINGS, segments, start_ns=0, output_rate_hz=output_rate_hz
+    )
+
+
 def _arrivals(x: np.ndarray, stop_m: float) -> np.ndarray:
     """Edges on a stop (|x| >= stop) whose previous edge was free: from the motion alone."""
     on = np.abs(x) >= stop_m
@@ -552,13 +559,7 @@ def test_a_loop_driven_into_the_stops_reports_each_arrival() -> None:
         assert event.impact_speed_m_per_s == pytest.approx(abs(v_free), rel=1e-9)
         assert 0.05 < event.impact_speed_m_per_s < 1.0  # (a / w) sin(1.03) = 0.15 m/s, first
     # chunk by chunk (boundaries while the mass is pinned): the same arrivals, counted once
-    loop = sd.ForceFeedback(
-        SENSOR.axes,
-        SETTINGS,
-        SENSOR.input_segments(accel_mps2=SWINGS),
-        start_ns=0,
-        output_rate_hz=1e6,
-    )
+    loop = _swinging_loop(1e6)
     for chunk in np.array_split(stamps, [7, 30, 2000, 2001, 5000, 9000]):
         loop.block(chunk)
     assert loop.contact_events == result.contacts
@@ -568,13 +569,7 @@ def test_a_loop_driven_into_the_stops_reports_each_arrival() -> None:
 def test_loop_events_are_capped_and_the_count_is_whole(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(sd, 'MAX_EVENTS', 2)
     stamps = np.arange(0, 12 * MS, 10_000)
-    loop = sd.ForceFeedback(
-        SENSOR.axes,
-        SETTINGS,
-        SENSOR.input_segments(accel_mps2=SWINGS),
-        start_ns=0,
-        output_rate_hz=1e5,
-    )
+    loop = _swinging_loop(1e5)
     for chunk in np.array_split(stamps, [450, 900]):  # the second swing's arrival: chunk 2
         loop.block(chunk)
     assert loop.contacts['x'] == 3
