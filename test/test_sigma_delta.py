@@ -88,6 +88,125 @@ def test_each_loop_period_is_an_exact_zoh_step() -> None:
     assert run.contacts == 0
 
 
+def _reference_loop(
+    osc: Oscillator,
+    h: int,
+    x_in: np.ndarray,
+    v_in: np.ndarray,
+    *,
+    force_n: float,
+    lead: float,
+    integral_gain: float,
+    stop_m: float,
+    offset_m: float,
+    noise: np.ndarray | None,
+    state: sd.LoopState,
+    levels: int = 2,
+    full_scale_m: float = 0.0,
+):
+    """The recurrence in pure Python, written from the module's docstring (the loop as it was
+    before it was compiled): bits, x, v at each edge, the state, the edges on a stop, and the
+    arrivals (edge, |v| before pinning)."""
+    from mems_accel.motion.dynamics import discretize
+
+    step = discretize(osc, h)
+    (a11, a12), (a21, a22) = step.state_matrix.tolist()
+    g1, g2 = step.input_now.tolist()
+    extra = [0.0] * x_in.size if noise is None else noise.tolist()
+    xf, vf, previous, total = state.x_m, state.v_m_per_s, state.previous_m, state.integral_m
+    on_stop = state.on_stop
+    bits, seen, seen_v, pinned, arrivals = [], [], [], 0, []
+    for n, (xin, vin, f) in enumerate(zip(x_in.tolist(), v_in.tolist(), extra, strict=True)):
+        x = xin + xf
+        if abs(x) >= stop_m:
+            pinned += 1
+            if not on_stop:
+                arrivals.append((n, abs(vin + vf)))
+            on_stop = True
+            x = math.copysign(stop_m, x)
+            xf, vf = x - xin, -vin
+        else:
+            on_stop = False
+        seen.append(x)
+        seen_v.append(vin + vf)
+        e = x - offset_m
+        total += e
+        y = e - lead * previous + integral_gain * total
+        if levels == 2:
+            bit = 1 if y >= 0.0 else -1
+            u = f - bit * force_n
+        else:
+            k = math.floor((y / full_scale_m + 1.0) * (0.5 * (levels - 1)) + 0.5)
+            bit = 2 * min(max(k, 0), levels - 1) - (levels - 1)
+            u = f - (bit / (levels - 1)) * force_n
+        previous = e
+        bits.append(bit)
+        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
+    return bits, seen, seen_v, (xf, vf, previous, total, on_stop), pinned, arrivals
+
+
+@pytest.mark.parametrize('fraction', [0.3, -0.9, 1.6, -12.0])
+@pytest.mark.parametrize('noisy', [False, True])
+@pytest.mark.parametrize('tight', [False, True])
+@pytest.mark.parametrize('levels', [2, 6, 255])
+def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
+    fraction: float, noisy: bool, tight: bool, levels: int
+) -> None:
+    """Bits, motion and state equal to the last bit, over inputs inside and beyond the range
+    (the mass on the stops), with and without force noise, from rest and from a state, for
+    the comparator and two multi-level quantizers."""
+    osc = MODEL.oscillator
+    h = SETTINGS.period_ns
+    count = 4000
+    force = SETTINGS.feedback_force_n(MODEL)
+    tau = np.arange(count) * h * 1e-9
+    x_in, v_in = propagate(osc, 1e-9, -2e-4, MODEL.proof_mass_kg * fraction * FULL, 0.0, tau)
+    rng = np.random.default_rng(11)
+    noise = 0.7 * force * rng.standard_normal(count) if noisy else None
+    stop = 2e-9 if tight else MODEL.stop_m  # tight: on and off the stops many times
+    start = sd.LoopState(3e-10, 1e-5, 2e-10, -4e-8, noisy) if noisy else sd.LoopState()
+    kwargs = {
+        'force_n': force,
+        'lead': 0.8,
+        'integral_gain': 1e-3,
+        'stop_m': stop,
+        'offset_m': 1e-10 if tight else 0.0,
+        'levels': levels,
+        'full_scale_m': SETTINGS.quantizer_full_scale_m(MODEL),
+    }
+    run = sd.run_loop(osc, h, x_in, v_in, noise_force_n=noise, state=start, max_events=7, **kwargs)
+    bits, seen, seen_v, state, pinned, arrivals = _reference_loop(
+        osc, h, x_in, v_in, noise=noise, state=start, **kwargs
+    )
+    np.testing.assert_array_equal(run.bits, bits)
+    assert run.bits.dtype == (np.int8 if levels == 2 else np.int16)
+    if levels > 2 and abs(fraction) < 1.0 and not noisy:  # inside the range: inner levels
+        assert np.unique(run.bits).size > 2
+    np.testing.assert_array_equal(run.displacement_m, seen)
+    np.testing.assert_array_equal(run.velocity_m_per_s, seen_v)
+    assert (
+        run.state.x_m,
+        run.state.v_m_per_s,
+        run.state.previous_m,
+        run.state.integral_m,
+        run.state.on_stop,
+    ) == state
+    assert run.pinned_edges == pinned
+    assert run.contacts == len(arrivals)  # all counted, the first 7 kept
+    assert run.arrival_edges.tolist() == [n for n, _ in arrivals[:7]]
+    assert run.impact_speeds_m_per_s.tolist() == [v for _, v in arrivals[:7]]
+    sides = [1 if seen[n] > 0 else -1 for n, _ in arrivals[:7]]
+    assert run.arrival_sides.tolist() == sides
+    # 12 FS: m a beyond k stop (6.5 FS), onto the stop; a 2 nm stop: inside the 1-bit limit
+    # cycle, and reached by the noise (a many-level loop holds the mass closer without it)
+    if fraction == -12.0 or (tight and (noisy or levels == 2)):
+        assert pinned > 0 and arrivals
+    if tight and noisy and fraction > -12.0:  # -12 FS holds the mass on its stop
+        assert len(arrivals) > 7  # on and off the stops, past the cap
+    if abs(fraction) < 1.0 and not tight:
+        assert pinned == 0
+
+
 def _settled(model_values: dict[str, object], axis: str, fraction: float, periods: int):
     sensor = Sensor.from_values({**LOOP, **model_values})
     settings = sd.LoopSettings.of(sensor.params)
@@ -318,3 +437,278 @@ def test_replay_refuses_force_feedback_on_input_stamps(
     assert 'output_mode: on_input cannot go with readout_mode force_feedback' in done.stderr
     assert done.stderr.count('\n') == 1
     assert not out.exists()
+
+
+_FIRST_CALL = """
+import numpy as np
+from mems_accel.readout import loop_kernel as lk
+n = 300
+x = np.linspace(-3e-9, 3e-9, n)
+bits = np.empty(n, np.int8)
+state, pinned, arrived = lk.comparator_loop(
+    x, np.zeros(n), np.zeros(n), (1.0, 1e-6, 0.0, 1.0), (0.0, 1e-6), force_n=1e-3, lead=0.8,
+    integral_gain=1e-3, stop_m=2e-9, offset_m=0.0, state=(0.0, 0.0, 0.0, 0.0, False),
+    bits=bits, seen=np.empty(n), seen_v=np.empty(n), arrivals=np.zeros(4, np.int64),
+    speeds=np.zeros(4),
+)
+print(sum(lk.kernel().stats.cache_hits.values()), state, pinned, bits.tobytes().hex())
+"""
+
+
+def test_the_compiled_kernel_is_cached_on_disk_also_when_two_compile_at_once(
+    tmp_path: Path,
+) -> None:
+    """Two fresh processes compile at once into an empty cache (as pytest -n 2 does), both
+    right; a third loads the kernel from the files they wrote instead of compiling."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}
+    command = [sys.executable, '-c', _FIRST_CALL]
+    both = [subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True) for _ in '12']
+    outputs = [process.communicate(timeout=120)[0].split(' ', 1) for process in both]
+    assert [process.returncode for process in both] == [0, 0]
+    third = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+    hits, result = third.stdout.split(' ', 1)
+    assert [hits for hits, _ in outputs] == ['0', '0'] and hits == '1'
+    assert {result for _, result in outputs} == {result}
+    assert list(tmp_path.rglob('loop_kernel._comparator_loop-*.nbc'))
+
+
+@pytest.mark.filterwarnings('error::RuntimeWarning')
+def test_without_a_writable_cache_the_kernel_compiles_in_memory(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """numba refuses ``cache=True`` when it finds no writable place (a read-only package and
+    home): the kernel is then compiled per process, with one warning, and gives the same bits."""
+    import numba
+
+    from mems_accel.readout import loop_kernel
+
+    original = numba.njit
+
+    def no_locator(*args: object, **kwargs: object):
+        if kwargs.get('cache'):
+            raise RuntimeError("cannot cache function '_comparator_loop': no locator available")
+        return original(*args, **kwargs)
+
+    cached = loop_kernel.kernel()
+    loop_kernel.kernel.cache_clear()
+    args = (MODEL.oscillator, SETTINGS.period_ns, np.full(500, 1e-8), np.zeros(500))
+    kwargs = {'force_n': 1e-8, 'lead': 0.8, 'integral_gain': 1e-3, 'stop_m': 1e-6}
+    try:
+        with monkeypatch.context() as patch:
+            patch.setattr(numba, 'njit', no_locator)
+            with pytest.warns(RuntimeWarning, match='compiled per process'):
+                uncached = loop_kernel.kernel()
+            assert uncached is not cached
+            fresh = sd.run_loop(*args, **kwargs)
+    finally:
+        loop_kernel.kernel.cache_clear()
+    again = sd.run_loop(*args, **kwargs)
+    assert loop_kernel.kernel() is not uncached  # the cached one is back
+    np.testing.assert_array_equal(fresh.bits, again.bits)
+    assert np.any(fresh.bits == 1) and np.any(fresh.bits == -1)
+
+
+#: 15 FS on x, reversed at 4 ms and again at 8 ms: beyond k stop / m + F_fb / m = 7.5 FS, so
+#: the loop cannot hold the mass, each swing pins it on a stop (+, -, +); y and z at rest.
+SWINGS = Commands(
+    stamps_ns=[0, 4 * MS, 8 * MS], values=[[8000.0, 0, 0], [-8000.0, 0, 0], [8000.0, 0, 0]]
+)
+
+
+def _swinging_loop(output_rate_hz: float) -> sd.ForceFeedback:
+    segments = SENSOR.input_segments(accel_mps2=SWINGS)
+    return sd.ForceFeedback(
+        SENSOR.axes, SETTINGS, segments, start_ns=0, output_rate_hz=output_rate_hz
+    )
+
+
+def _arrivals(x: np.ndarray, stop_m: float) -> np.ndarray:
+    """Edges on a stop (|x| >= stop) whose previous edge was free: from the motion alone."""
+    on = np.abs(x) >= stop_m
+    return np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+
+
+def test_a_loop_driven_into_the_stops_reports_each_arrival() -> None:
+    """Count, edge time and side of every arrival against the run's displacement at every
+    edge; the impact speed against one free exact step from the previous edge."""
+    stamps = np.arange(0, 12 * MS, SETTINGS.period_ns)  # every loop edge (R = 1)
+    result = SENSOR.simulate(stamps, accel_mps2=SWINGS)
+    x = result.displacement_m[:, 0]
+    edges = _arrivals(x, MODEL.stop_m)
+    events = result.contacts['x']
+    assert len(events) == edges.size == 3
+    assert [e.base_ns for e in events] == stamps[edges].tolist()
+    assert [e.offset_s for e in events] == [0.0] * 3
+    assert [e.side for e in events] == [1, -1, 1]
+    # the first: x(t) = (a - F_fb/m)(1 - cos w t) / w^2 reaches the stop at w t = 1.03 rad,
+    # 24.6 us (the loop's bits all +1 from its first edge on)
+    w = MODEL.oscillator.natural_frequency_rad_per_s
+    drive = 8000.0 - FULL
+    expected_ns = math.acos(1 - MODEL.stop_m * w**2 / drive) / w * 1e9
+    assert abs(events[0].base_ns - expected_ns) <= SETTINGS.period_ns
+    assert result.contacts['y'] == result.contacts['z'] == ()
+    # impact speed: the mass free at the edge before, with the force held over the period
+    segments = SENSOR.input_segments(accel_mps2=SWINGS)['x']
+    out = sd.simulate_axis(
+        MODEL, segments, SETTINGS, stamps, start_ns=0, output_rate_hz=1e6, axis_index=0
+    )
+    assert out.contact_events == events and out.contacts == 3
+    np.testing.assert_array_equal(out.run.displacement_m, x)
+    h_s = SETTINGS.period_ns * 1e-9
+    for event, n in zip(events, edges.tolist(), strict=True):
+        accel = 8000.0 * event.side  # the command of that swing
+        force = MODEL.proof_mass_kg * accel + MODEL.operating_point.bias_force_n
+        force -= out.run.bits[n - 1] * SETTINGS.feedback_force_n(MODEL)
+        x_free, v_free = propagate_scalar(
+            MODEL.oscillator, x[n - 1], out.run.velocity_m_per_s[n - 1], force, 0.0, h_s
+        )
+        assert event.side * x_free >= MODEL.stop_m  # it did cross within that period
+        assert event.impact_speed_m_per_s == pytest.approx(abs(v_free), rel=1e-9)
+        assert 0.05 < event.impact_speed_m_per_s < 1.0  # (a / w) sin(1.03) = 0.15 m/s, first
+    # chunk by chunk (boundaries while the mass is pinned): the same arrivals, counted once
+    loop = _swinging_loop(1e6)
+    for chunk in np.array_split(stamps, [7, 30, 2000, 2001, 5000, 9000]):
+        loop.block(chunk)
+    assert loop.contact_events == result.contacts
+    assert loop.contacts == {'x': 3, 'y': 0, 'z': 0}
+
+
+def test_loop_events_are_capped_and_the_count_is_whole(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sd, 'MAX_EVENTS', 2)
+    stamps = np.arange(0, 12 * MS, 10_000)
+    loop = _swinging_loop(1e5)
+    for chunk in np.array_split(stamps, [450, 900]):  # the second swing's arrival: chunk 2
+        loop.block(chunk)
+    assert loop.contacts['x'] == 3
+    assert [e.side for e in loop.contact_events['x']] == [1, -1]
+
+
+def test_replay_reports_the_loops_contacts_without_the_open_loop(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """replay in force feedback: the bag's record and the summary carry the loop's arrivals
+    (those of ``Sensor.simulate``), and the open-loop motion is never prepared."""
+    from support import call_ok
+
+    from mems_accel.config.params import NodeSettings
+    from mems_accel.io import replay as replay_module
+    from mems_accel.io.bags import CUSTOM_REPLAY, BagReader
+    from mems_accel.motion.simulate import PreparedAxis
+
+    step = tmp_path / 'step'
+    call_ok(capfd, 'scenario', 'step', '--out', step, '--duration', '0.03', '--amplitude', '8000')
+
+    def refused(*args: object, **kwargs: object) -> None:
+        raise AssertionError('the open-loop motion was prepared in force feedback')
+
+    monkeypatch.setattr(replay_module, 'prepare', refused)
+    monkeypatch.setattr(PreparedAxis, '__init__', refused)
+    monkeypatch.setattr(replay_module, 'CHUNK', 3)  # the record is the whole run's
+    out = tmp_path / 'out'
+    summary = replay_module.replay(step, out, params=SENSOR.params, settings=NodeSettings())
+    log = replay_module.read_commands(step)
+    accel = Commands(*log.streams['accel_cmd'])
+    stamps = replay_module.grid(log.start_ns, log.end_ns, 1e3)
+    offline = SENSOR.simulate(stamps, accel_mps2=accel, start_ns=log.start_ns)
+    assert summary.contacts == {'x': 1, 'y': 0, 'z': 0}
+    assert len(offline.contacts['x']) == 1
+    with BagReader(out) as reader:
+        record = reader.custom(CUSTOM_REPLAY)
+    assert record['contacts'] == summary.contacts
+    expected = {
+        axis: [replay_module.event_record(e) for e in offline.contacts[axis]] for axis in 'xyz'
+    }
+    assert record['contact_events'] == expected
+    assert record['contact_events']['x'][0]['side'] == 1
+
+
+def _multi_bit(levels: int, **extra: object) -> tuple[Sensor, sd.LoopSettings]:
+    sensor = Sensor.from_values({**LOOP, 'loop_quantizer_levels': levels, **extra})
+    return sensor, sd.LoopSettings.of(sensor.params)
+
+
+@pytest.mark.parametrize('levels', [3, 16, 255])
+def test_multi_bit_dc_transfer_is_the_commanded_acceleration(levels: int) -> None:
+    """The density of L-level codes, sum(b) / (R^N (L - 1)), times F_fb / m: the command;
+    the same range (+-F_fb / m, end code beyond it) and the mass held near the centre."""
+    sensor, settings = _multi_bit(levels)
+    assert settings.range_mps2(sensor.axes['x']) == FULL  # the range does not move
+    a = 0.3 * FULL
+    stamps = np.arange(0, 60 * MS, MS)
+    target = [a, -a, 0.97 * FULL]
+    result = sensor.simulate(stamps, accel_mps2=Commands(stamps_ns=[0], values=[target]))
+    settled = result.acceleration_mps2[10:]
+    # measured at most 3.6e-10 FS (mean) and 1.8e-8 FS (each output), both at L = 3
+    np.testing.assert_allclose(settled.mean(axis=0), target, rtol=0, atol=1e-6 * FULL)
+    assert np.abs(settled - target).max() < 1e-4 * FULL
+    assert result.overloads == {'x': 0, 'y': 0, 'z': 0}
+    # settled, the mass stays within 2 feedback steps F_fb h^2 / (2 m) (1-bit: 25; measured
+    # 1.27 at L = 3, 0.34 at 16, 0.004 at 255): the quantizer's finer force holds it closer
+    held = np.abs(result.displacement_m[30:, 0]).max()
+    assert held < 2 * FULL / 1e12 / 2, held
+    beyond = sensor.simulate(
+        np.arange(0, 30 * MS, MS), accel_mps2=Commands(stamps_ns=[0], values=[[1.2 * FULL, 0, 0]])
+    )
+    assert beyond.overloads['x'] >= 25
+    np.testing.assert_allclose(beyond.acceleration_mps2[10:, 0], FULL, rtol=1e-12)
+
+
+def _linear_in_band_noise(sensor: Sensor, settings: sd.LoopSettings, levels: int) -> float:
+    """The in-band noise of a linear loop with white quantization error: a uniform step
+    ``2 / (L - 1)`` of the level, variance ``step^2 / 12``, one-sided density ``2 var / f_loop``,
+    shaped by ``NTF = 1 / (1 + C(z) P(z) F_fb / y_fs)``; ``P``: the exact ZOH plant from force to
+    x, ``C = 1 - a z^-1 + k_i / (1 - z^-1)``; averaged over the band that
+    :func:`sd.in_band_noise_mps2_per_rthz` averages (its Welch bins from the third to 500 Hz)."""
+    from mems_accel.motion.dynamics import discretize
+
+    model = sensor.axes['x']
+    step = discretize(model.oscillator, settings.period_ns)
+    h = 1.0 / settings.rate_hz
+    freqs = np.fft.rfftfreq(2**14, h)
+    f = freqs[(freqs >= 2.5 * freqs[1]) & (freqs <= 500.0)]
+    z = np.exp(2j * np.pi * f * h)
+    plant = np.array(
+        [np.linalg.solve(w * np.eye(2) - step.state_matrix, step.input_now)[0] for w in z]
+    )
+    compensator = 1.0 - settings.lead / z + settings.integral_gain / (1.0 - 1.0 / z)
+    gain = settings.feedback_force_n(model) / settings.quantizer_full_scale_m(model)
+    ntf = 1.0 / (1.0 + compensator * plant * gain)
+    variance = (2.0 / (levels - 1)) ** 2 / 12.0
+    full = settings.range_mps2(model)
+    return float(np.sqrt(np.mean(full**2 * 2.0 * variance * h * np.abs(ntf) ** 2)))
+
+
+def test_multi_bit_in_band_noise_drops_with_the_levels_as_linear_theory() -> None:
+    """More levels, less in-band quantization noise: against the linear loop's prediction
+    (white error of step 2 / (L - 1) through the NTF; measured 1.21, 1.02, 1.12 times it at
+    L = 17, 65, 255), and far below the 1-bit loop's (which no linear model describes)."""
+    noise = {}
+    for levels in (2, 17, 65, 255):
+        sensor, settings = _multi_bit(levels)
+        noise[levels] = sd.in_band_noise_mps2_per_rthz(
+            sensor.axes['x'], settings, output_rate_hz=1e3
+        )
+        if levels > 2:
+            predicted = _linear_in_band_noise(sensor, settings, levels)
+            assert 0.7 < noise[levels] / predicted < 1.6, (levels, noise[levels] / predicted)
+    assert noise[2] > 4 * noise[17] > 4 * 2 * noise[65] > 4 * 2 * 2 * noise[255]
+
+
+def test_quantizer_levels_are_checked_by_name() -> None:
+    for bad in (1, 256):
+        with pytest.raises(ParameterError, match='loop_quantizer_levels'):
+            Sensor.from_values({**LOOP, 'loop_quantizer_levels': bad})
+    with pytest.raises(ParameterError, match='loop_quantizer_full_scale'):
+        Sensor.from_values({**LOOP, 'loop_quantizer_full_scale': 1.0})
+    # two levels: the comparator, whatever the full scale (it has no scale)
+    _, wide = _multi_bit(2, loop_quantizer_full_scale=100.0)
+    stamps = np.arange(0, 5 * MS, MS)
+    segments = InputSegments.constant(0, MODEL.proof_mass_kg * 0.3 * FULL)
+    kwargs = {'start_ns': 0, 'output_rate_hz': 1e3, 'axis_index': 0}
+    one = sd.simulate_axis(MODEL, segments, wide, stamps, **kwargs)
+    other = sd.simulate_axis(MODEL, segments, SETTINGS, stamps, **kwargs)
+    np.testing.assert_array_equal(one.run.bits, other.run.bits)

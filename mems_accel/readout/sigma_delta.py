@@ -1,4 +1,5 @@
-"""Closed-loop electrostatic force feedback: a 1-bit electromechanical sigma-delta loop.
+"""Closed-loop electrostatic force feedback: an electromechanical sigma-delta loop (1-bit, or
+multi-bit with ``loop_quantizer_levels``).
 
 Per axis, at every edge ``t_n = t0 + n h`` of the loop clock (``h = 1 / loop_rate_hz``):
 
@@ -8,8 +9,15 @@ Per axis, at every edge ``t_n = t0 + n h`` of the loop clock (``h = 1 / loop_rat
 2. compensator (PI-lead, per period): ``y[n] = x[n] - a x[n-1] + k_i sum_(j<=n) x[j]``, the lead
    zero ``a`` (``loop_lead``) damps the mass's double integration, the integrator (``k_i``,
    ``loop_integral_gain``) removes the DC error ``k x_mean / F_fb`` that a lead alone leaves;
-3. comparator: ``b[n] = +1`` if ``y[n] >= 0`` else ``-1``;
-4. feedback: the force ``-b[n] F_fb`` held over ``[t_n, t_(n+1))``, with
+3. comparator: ``b[n] = +1`` if ``y[n] >= 0`` else ``-1``; or, with ``L > 2`` levels
+   (``loop_quantizer_levels``), the uniform quantizer of full scale
+   ``y_fs = Phi F_fb h^2 / (2 m)`` (``Phi``: ``loop_quantizer_full_scale``, in units of the
+   displacement one full-scale period gives the free mass): the level
+   ``k = clip(floor((y / y_fs + 1) (L - 1) / 2 + 1/2), 0, L - 1)`` and the code
+   ``b[n] = 2 k - (L - 1)``, i.e. the level ``d = b / (L - 1)`` in ``[-1, 1]``, steps
+   ``2 / (L - 1)`` (mid-rise for even L, mid-tread, with a zero, for odd L);
+4. feedback: the force ``-d[n] F_fb`` (``d = b`` with 2 levels) held over
+   ``[t_n, t_(n+1))``, with
    ``F_fb = eps0 A V_fb^2 / (2 d0^2)`` (``feedback_voltage_v`` on the electrode the mass moved
    away from, taken at the centre: the loop holds ``|x| << d0``, and the relative error of the
    force is ``2 |x| / d0``).
@@ -18,23 +26,32 @@ The axis is linear between the stops, so the motion is the sum of the open-loop 
 the commands (exact at the clock edges, vectorised: :func:`mems_accel.motion.simulate.evaluate`
 without stops) and the response to the feedback force, which is constant over each period and
 so advances by one exact zero-order-hold step of :func:`mems_accel.motion.dynamics.discretize`
-per period. The only sequential part is the two-state recurrence with the comparator, a plain
-Python loop (about 3 million periods per second on this machine: ``bench/``). Brownian noise
+per period. The only sequential part is the two-state recurrence with the comparator, compiled
+with numba (:mod:`mems_accel.readout.loop_kernel`; tens of millions of periods per second on
+this machine against about a million in pure Python: ``bench/``). Brownian noise
 (``brownian_noise``) enters as a force, white over the loop's Nyquist band and held per period,
 ``sigma_F = sqrt(4 kB T b f_loop / 2)``. A mass that reaches a stop at an edge is pinned there
-(inelastic) and counted.
+(inelastic). Its contacts are reported as the open loop's are (:class:`ContactEvent`): an
+arrival is an edge on a stop whose previous edge was free, at that edge's time, on side +1
+(the electrode, x > 0) or -1, with the impact speed ``|v|`` at that edge before pinning; the
+count is whole, the events are kept up to :data:`MAX_EVENTS` per axis.
 
-Output: the bit stream decimated by a sinc^N (CIC) filter of ratio ``R = f_loop / f_out``, the
-reading ``F_fb / m`` times the decimated density, range ``+-F_fb / m``. An output whose
-``N (R - 1) + 1`` bits all agree is on the end code (density +-1) and counts as an overload, as
-the ADC's clip does.
+A multi-level force is electrostatic too, so quadratic in the voltage: level ``d`` is
+``sqrt(|d|) V_fb`` on the electrode of its sign, ``eps0 A (sqrt(|d|) V_fb)^2 / (2 d0^2) =
+|d| F_fb`` (a square-root-spaced feedback DAC; ``docs/physics.md`` also gives the
+pulse-width alternative), held over the period like the 1-bit force.
+
+Output: the code stream decimated by a sinc^N (CIC) filter of ratio ``R = f_loop / f_out``,
+the reading ``F_fb / m`` times the decimated density ``sum(b) / (R^N (L - 1))``, range
+``+-F_fb / m``. An output whose ``N (R - 1) + 1`` codes are all at one end is on the end code
+(density +-1) and counts as an overload, as the ADC's clip does.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any, Final
 
 import numpy as np
@@ -49,11 +66,15 @@ from ..motion.dynamics import NS_PER_S, FloatArray, Oscillator, discretize
 from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import period_ns
 from ..motion.simulate import SegmentStates, evaluate, segment_states
+from ..motion.trajectory import ContactEvent
 from .chain import Readings, Readout, opposite_capacitance_f
+from .loop_kernel import comparator_loop
 
 #: Child seeds of ``noise_seed`` for the loop's force noise: ``spawn_key=(SEED_KEY, axis)``,
 #: apart from the readout's own children so their streams keep their numbers.
 SEED_KEY = 16
+#: Contact events an :class:`AxisLoop` keeps (the count is always whole), as replay's record.
+MAX_EVENTS: Final = 1000
 
 
 #: The open-loop electronics (:mod:`mems_accel.readout.chain`) and their "off" values: the
@@ -78,6 +99,8 @@ class LoopSettings:
     cic_order: int = 3
     brownian: bool = False
     seed: int = 0
+    quantizer_levels: int = 2
+    quantizer_full_scale: float = 4.0
 
     @classmethod
     def of(cls, params: SensorParams) -> LoopSettings:
@@ -112,6 +135,8 @@ class LoopSettings:
             cic_order=params.cic_order,
             brownian=params.brownian_noise,
             seed=params.noise_seed,
+            quantizer_levels=params.loop_quantizer_levels,
+            quantizer_full_scale=params.loop_quantizer_full_scale,
         )
 
     @staticmethod
@@ -148,6 +173,16 @@ class LoopSettings:
         """Full scale ``F_fb / m`` [m/s^2]."""
         return self.feedback_force_n(model) / model.proof_mass_kg
 
+    def quantizer_full_scale_m(self, model: AxisModel) -> float:
+        """``y_fs = Phi F_fb h^2 / (2 m)`` [m]: the compensator output at the top level."""
+        h_s = self.period_ns / NS_PER_S
+        return (
+            self.quantizer_full_scale
+            * self.feedback_force_n(model)
+            * h_s**2
+            / (2.0 * model.proof_mass_kg)
+        )
+
     def ratio(self, output_rate_hz: float) -> int:
         """The decimation ratio ``R = round(f_loop / f_out)`` (at least 1)."""
         return max(1, round(self.rate_hz / output_rate_hz))
@@ -158,13 +193,15 @@ class LoopState:
     """What the loop carries from one period to the next (and from one chunk to the next).
 
     ``x_m``, ``v_m_per_s``: the feedback part of the motion; ``previous_m``: the last
-    pick-off; ``integral_m``: the compensator's sum of pick-offs.
+    pick-off; ``integral_m``: the compensator's sum of pick-offs; ``on_stop``: the last edge
+    was on a stop (the next one on it is not an arrival).
     """
 
     x_m: float = 0.0
     v_m_per_s: float = 0.0
     previous_m: float = 0.0
     integral_m: float = 0.0
+    on_stop: bool = False
 
 
 @dataclass(frozen=True)
@@ -188,8 +225,8 @@ class LoopCheckpoint:
         The decimator's history: the last bits, from edge ``first_bit``.
     rng
         The force noise generator's state (None without noise).
-    contacts
-        Edges on a stop so far.
+    contacts, contact_events
+        Arrivals on a stop so far, and the first :data:`MAX_EVENTS` of them.
     """
 
     edge: int
@@ -201,6 +238,7 @@ class LoopCheckpoint:
     first_bit: int
     rng: Mapping[str, Any] | None
     contacts: int
+    contact_events: tuple[ContactEvent, ...] = ()
 
     def motion(self) -> tuple[float, float]:
         """The whole motion at ``time_ns``: displacement [m] and velocity [m/s], open-loop
@@ -216,20 +254,35 @@ class LoopRun:
     Attributes
     ----------
     bits
-        Comparator decisions ``b[n]`` (+1: the force pushed toward -x) [int8].
+        Comparator decisions ``b[n]`` (+1: the force pushed toward -x) [int8]; with
+        ``L > 2`` levels the quantizer's codes ``b[n]``, level ``b / (L - 1)`` [int16].
     displacement_m, velocity_m_per_s
         ``x[n]`` [m] and ``v[n]`` [m/s] at each edge, before the decision.
     contacts
-        Edges at which the mass was on a stop.
+        Arrivals on a stop: edges on a stop whose previous edge was free.
     state
         The state after the last period, to continue from.
+    arrival_edges
+        The first ``max_events`` arrivals' edges, counted from the run's first edge [int64].
+    impact_speeds_m_per_s
+        ``|v|`` at each of those edges before the mass was pinned [m/s].
+    pinned_edges
+        Edges at which the mass was on a stop.
     """
 
-    bits: NDArray[np.int8]
+    bits: NDArray[np.signedinteger[Any]]
     displacement_m: FloatArray
     velocity_m_per_s: FloatArray
     contacts: int
     state: LoopState
+    arrival_edges: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    impact_speeds_m_per_s: FloatArray = field(default_factory=lambda: np.zeros(0))
+    pinned_edges: int = 0
+
+    @property
+    def arrival_sides(self) -> IntArray:
+        """The stop of each kept arrival: +1 the electrode (x > 0), -1 the opposite one."""
+        return np.where(self.displacement_m[self.arrival_edges] > 0.0, 1, -1).astype(np.int64)
 
 
 def run_loop(
@@ -245,63 +298,99 @@ def run_loop(
     offset_m: float = 0.0,
     noise_force_n: FloatArray | None = None,
     state: LoopState | None = None,
+    max_events: int = MAX_EVENTS,
+    levels: int = 2,
+    full_scale_m: float = 0.0,
 ) -> LoopRun:
     """The sequential part: comparator and feedback over the open-loop motion at the edges.
 
     ``input_x_m``, ``input_v_m_per_s``: the open-loop (feedback-free) state at each edge;
     ``offset_m``: the operating point the pick-off measures from; ``noise_force_n``: a force
     added to the feedback over each period [N]; ``state``: where a previous run ended (None:
-    at rest). Each period is one exact ZOH step.
+    at rest); ``max_events``: the arrivals whose edge and speed are kept (all are counted);
+    ``levels``: the quantizer's (2: the comparator), ``full_scale_m``: its ``y_fs`` [m]
+    (needed with more than 2 levels).
+    Each period is one exact ZOH step; the recurrence is
+    :func:`mems_accel.readout.loop_kernel.comparator_loop` (compiled).
     """
     step = discretize(osc, period_ns)
     (a11, a12), (a21, a22) = step.state_matrix.tolist()
     g1, g2 = step.input_now.tolist()
-    xs = input_x_m.tolist()
-    vs = input_v_m_per_s.tolist()
-    noise = [0.0] * len(xs) if noise_force_n is None else noise_force_n.tolist()
-    bits = [0] * len(xs)
-    seen = [0.0] * len(xs)
-    seen_v = [0.0] * len(xs)
+    x_in = np.ascontiguousarray(input_x_m, dtype=np.float64)
+    v_in = np.ascontiguousarray(input_v_m_per_s, dtype=np.float64)
+    size = x_in.size
+    if v_in.size != size or (noise_force_n is not None and noise_force_n.size != size):
+        raise MemsAccelError('run_loop: the inputs and the noise need one value per edge')
+    noise = (
+        np.zeros(size)
+        if noise_force_n is None
+        else np.ascontiguousarray(noise_force_n, dtype=np.float64)
+    )
+    if not 2 <= levels <= 255 or (levels > 2 and not full_scale_m > 0.0):
+        raise MemsAccelError(
+            f'run_loop: {levels} levels with full scale {full_scale_m:g} m: need 2..255 '
+            'levels and, beyond 2, a positive full scale'
+        )
+    bits = np.empty(size, dtype=np.int8 if levels == 2 else np.int16)
+    seen = np.empty(size)
+    seen_v = np.empty(size)
     start = state or LoopState()
-    xf, vf = start.x_m, start.v_m_per_s
-    previous, total = start.previous_m, start.integral_m
-    contacts = 0
-    for n, (xin, vin, extra) in enumerate(zip(xs, vs, noise, strict=True)):
-        x = xin + xf
-        if abs(x) >= stop_m:  # pinned on the stop: the feedback part takes the rest
-            contacts += 1
-            x = math.copysign(stop_m, x)
-            xf, vf = x - xin, -vin
-        seen[n] = x
-        seen_v[n] = vin + vf
-        e = x - offset_m
-        total += e
-        if e - lead * previous + integral_gain * total >= 0.0:
-            bits[n] = 1
-            u = extra - force_n
-        else:
-            bits[n] = -1
-            u = extra + force_n
-        previous = e
-        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
+    arrivals = np.zeros(max(0, max_events), dtype=np.int64)
+    speeds = np.zeros(arrivals.size)
+    (xf, vf, previous, total, on_stop), pinned, arrived = comparator_loop(
+        x_in,
+        v_in,
+        noise,
+        (a11, a12, a21, a22),
+        (g1, g2),
+        force_n=float(force_n),
+        lead=float(lead),
+        integral_gain=float(integral_gain),
+        stop_m=float(stop_m),
+        offset_m=float(offset_m),
+        levels=int(levels),
+        full_scale_m=float(full_scale_m) if levels > 2 else 1.0,
+        state=(
+            float(start.x_m),
+            float(start.v_m_per_s),
+            float(start.previous_m),
+            float(start.integral_m),
+            bool(start.on_stop),
+        ),
+        bits=bits,
+        seen=seen,
+        seen_v=seen_v,
+        arrivals=arrivals,
+        speeds=speeds,
+    )
+    kept = min(arrived, arrivals.size)
     return LoopRun(
-        np.array(bits, dtype=np.int8),
-        np.array(seen),
-        np.array(seen_v),
-        contacts,
-        LoopState(xf, vf, previous, total),
+        bits,
+        seen,
+        seen_v,
+        arrived,
+        LoopState(xf, vf, previous, total, on_stop),
+        arrivals[:kept],
+        speeds[:kept],
+        pinned,
     )
 
 
 def cic_density(
-    bits: NDArray[np.int8], indices: IntArray, *, ratio: int, order: int
+    bits: NDArray[np.signedinteger[Any]],
+    indices: IntArray,
+    *,
+    ratio: int,
+    order: int,
+    levels: int = 2,
 ) -> FloatArray:
     """The sinc^N (CIC) decimator's output at ``indices`` of the bit stream, as a density.
 
     ``N`` integrators (cumulative sums, in int64 with the wrap-around of hardware CICs, exact
     because the result is small) and the N-th difference with lag R at each output,
     ``y[n] = sum_j (-1)^j C(N, j) I_N[n - j R]`` (``I_N = 0`` before the first bit), divided by
-    the gain ``R^N``: the moving average of length R applied N times, ``[-1, 1]``. The N-th
+    the gain ``R^N`` and by ``L - 1`` (``levels``: codes ``b`` of a multi-level quantizer,
+    level ``b / (L - 1)``): the moving average of length R applied N times, ``[-1, 1]``. The N-th
     difference cancels any polynomial of degree below N, so a stream that starts later than
     the first bit gives the same outputs at every index at least ``N R`` into it.
     """
@@ -314,7 +403,7 @@ def cic_density(
             at = indices - j * ratio
             values = np.where(at >= 0, state[np.maximum(at, 0)], 0)
             out += (-1) ** j * math.comb(order, j) * values
-    return np.asarray(out / float(ratio) ** order, dtype=np.float64)
+    return np.asarray(out / float(ratio) ** order / (levels - 1), dtype=np.float64)
 
 
 class AxisLoop:
@@ -366,7 +455,7 @@ class AxisLoop:
             )
         seed = np.random.SeedSequence(settings.seed, spawn_key=(SEED_KEY, axis_index))
         self._rng = np.random.default_rng(seed)
-        self._state = LoopState()
+        self._state = LoopState(on_stop=bool(abs(rest.x_m) >= model.stop_m))
         empty = np.zeros(0)
         self.last_run = LoopRun(np.zeros(0, dtype=np.int8), empty, empty, 0, self._state)
         self._next = 0  # the next edge to simulate
@@ -378,13 +467,16 @@ class AxisLoop:
         self._v = np.zeros(0)
         self._edge0 = 0
         self.overloads = 0
+        #: Arrivals on a stop so far (all of them), and the first :data:`MAX_EVENTS` as
+        #: events at their edges (``offset_s`` 0).
         self.contacts = 0
+        self.contact_events: list[ContactEvent] = []
         if resume is not None:
-            loop = resume.state
-            self._state = LoopState(0.0, 0.0, loop.previous_m, loop.integral_m)
+            self._state = replace(resume.state, x_m=0.0, v_m_per_s=0.0)
             self._next = self._edge0 = resume.edge
             self.bits, self.first_bit = resume.bits, resume.first_bit
             self.contacts = resume.contacts
+            self.contact_events = list(resume.contact_events)
             if resume.rng is not None:
                 self._rng.bit_generator.state = resume.rng
 
@@ -401,6 +493,7 @@ class AxisLoop:
             first_bit=self.first_bit,
             rng=self._rng.bit_generator.state if self._sigma else None,
             contacts=self.contacts,
+            contact_events=tuple(self.contact_events),
         )
 
     def advance(self, stamps_ns: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -429,10 +522,20 @@ class AxisLoop:
                 offset_m=self.model.operating_point.displacement_m,
                 noise_force_n=noise,
                 state=self._state,
+                max_events=MAX_EVENTS - len(self.contact_events),
+                levels=self.settings.quantizer_levels,
+                full_scale_m=self.settings.quantizer_full_scale_m(self.model),
             )
             self._state = run.state
             self.last_run = run
             self.contacts += run.contacts
+            at_ns = edges[run.arrival_edges].tolist()
+            sides = run.arrival_sides.tolist()
+            speeds = run.impact_speeds_m_per_s.tolist()
+            self.contact_events += [
+                ContactEvent(t, 0.0, side, speed)
+                for t, side, speed in zip(at_ns, sides, speeds, strict=True)
+            ]
             self.bits = np.concatenate([self.bits, run.bits])
             if self._x.size:  # the previous run's last edge, for stamps before the first new one
                 self._x = np.concatenate([self._x[-1:], run.displacement_m])
@@ -443,7 +546,13 @@ class AxisLoop:
                 self._edge0 = self._next
             self._next = last + 1
         local = indices - self.first_bit
-        density = cic_density(self.bits, local, ratio=self.ratio, order=self.settings.cic_order)
+        density = cic_density(
+            self.bits,
+            local,
+            ratio=self.ratio,
+            order=self.settings.cic_order,
+            levels=self.settings.quantizer_levels,
+        )
         self.overloads += int(np.count_nonzero(np.abs(density) >= 1.0))
         here = indices - self._edge0
         x, v = self._x[here], self._v[here]
@@ -496,8 +605,13 @@ class ForceFeedback:
 
     @property
     def contacts(self) -> dict[str, int]:
-        """Loop edges with the mass on a stop so far, per axis."""
+        """Arrivals on a stop so far, per axis (all of them)."""
         return {axis: loop.contacts for axis, loop in self.loops.items()}
+
+    @property
+    def contact_events(self) -> dict[str, tuple[ContactEvent, ...]]:
+        """The first :data:`MAX_EVENTS` arrivals per axis, at their loop edges."""
+        return {axis: tuple(loop.contact_events) for axis, loop in self.loops.items()}
 
     def block(self, stamps_ns: IntArray) -> tuple[Readings, FloatArray]:
         """Readings and velocity [m/s] at the stamps (rows: stamps, columns: x, y, z)."""
@@ -516,7 +630,8 @@ class ForceFeedback:
 
 @dataclass(frozen=True)
 class ForceFeedbackResult:
-    """Per axis at the output stamps: the state at the last edge, the reading [m/s^2]."""
+    """Per axis at the output stamps: the state at the last edge, the reading [m/s^2]; the
+    overloads, the arrivals on a stop (count, and the first :data:`MAX_EVENTS` as events)."""
 
     displacement_m: FloatArray
     velocity_m_per_s: FloatArray
@@ -524,6 +639,7 @@ class ForceFeedbackResult:
     overloads: int
     contacts: int
     run: LoopRun
+    contact_events: tuple[ContactEvent, ...] = ()
 
 
 def simulate_axis(
@@ -549,7 +665,9 @@ def simulate_axis(
     )
     x, v, a = loop.advance(stamps_ns)
     run = loop.last_run
-    return ForceFeedbackResult(x, v, a, loop.overloads, loop.contacts, run)
+    return ForceFeedbackResult(
+        x, v, a, loop.overloads, loop.contacts, run, tuple(loop.contact_events)
+    )
 
 
 def in_band_noise_mps2_per_rthz(
@@ -571,13 +689,7 @@ def in_band_noise_mps2_per_rthz(
     t_ns = np.arange(periods, dtype=np.int64) * h
     values = full * (0.2 + 0.3 * np.sin(2.0 * np.pi * f0 * t_ns / NS_PER_S))
     segments = hold_commands(t_ns[::4], values[::4], 'foh').scaled(model.proof_mass_kg)
-    silent = LoopSettings(
-        rate_hz=settings.rate_hz,
-        feedback_voltage_v=settings.feedback_voltage_v,
-        lead=settings.lead,
-        integral_gain=settings.integral_gain,
-        cic_order=settings.cic_order,
-    )
+    silent = replace(settings, brownian=False, seed=0)
     out = simulate_axis(
         model,
         segments,
@@ -587,7 +699,8 @@ def in_band_noise_mps2_per_rthz(
         output_rate_hz=output_rate_hz,
         axis_index=0,
     )
-    y = out.run.bits[periods // 4 :].astype(np.float64) * full
+    levels = out.run.bits[periods // 4 :].astype(np.float64) / (settings.quantizer_levels - 1)
+    y = levels * full
     t = np.arange(y.size) / settings.rate_hz
     columns = [np.ones_like(t)]
     for n in range(1, 6):
