@@ -62,7 +62,6 @@ LOOP = {
     'brownian_noise': 'true',
     'damping_n_s_per_m': '1e-6',
     'noise_seed': '3',
-    'loop_rate_hz': '1e5',
 }
 
 

@@ -64,8 +64,27 @@ def test_cic_is_the_boxcar_applied_n_times() -> None:
     got = sd.cic_density(bits, indices, ratio=ratio, order=order)
     np.testing.assert_array_equal(got, direct)  # integers below 2^53: both exact
     # int64 wrap-around of the integrators is harmless: far past 2^63 / R^N the same values
+    # (4000 outputs: the integrator path; one output: the impulse-response path)
     long = np.ones(3_000_000, dtype=np.int8)
-    assert sd.cic_density(long, np.array([long.size - 1]), ratio=1000, order=6)[0] == 1.0
+    tail = np.arange(long.size - 4000, long.size)
+    np.testing.assert_array_equal(sd.cic_density(long, tail, ratio=1000, order=6), 1.0)
+    assert sd.cic_density(long, tail[-1:], ratio=1000, order=6)[0] == 1.0
+
+
+@pytest.mark.parametrize(('ratio', 'order', 'levels'), [(40, 1, 2), (40, 3, 2), (7, 6, 16)])
+def test_cic_by_impulse_response_is_the_integrators_bit_for_bit(
+    ratio: int, order: int, levels: int
+) -> None:
+    """One output at a time (live) and a block (replay) take different paths: same bits."""
+    rng = np.random.default_rng(ratio + order)
+    codes = rng.integers(0, levels, 3000) * 2 - (levels - 1)
+    bits = codes.astype(np.int16 if levels > 2 else np.int8)
+    indices = np.arange(bits.size)
+    block = sd.cic_density(bits, indices, ratio=ratio, order=order, levels=levels)
+    one = [sd.cic_density(bits, np.array([n]), ratio=ratio, order=order, levels=levels)[0]
+           for n in (0, 1, ratio - 1, ratio * order - 2, 1500, bits.size - 1)]  # fmt: skip
+    assert one == [block[n] for n in (0, 1, ratio - 1, ratio * order - 2, 1500, bits.size - 1)]
+    assert sd.cic_weights(ratio, order).sum() == ratio**order
 
 
 def test_each_loop_period_is_an_exact_zoh_step() -> None:

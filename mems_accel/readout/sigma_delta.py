@@ -49,6 +49,7 @@ the reading ``F_fb / m`` times the decimated density ``sum(b) / (R^N (L - 1))``,
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -393,7 +394,21 @@ def cic_density(
     level ``b / (L - 1)``): the moving average of length R applied N times, ``[-1, 1]``. The N-th
     difference cancels any polynomial of degree below N, so a stream that starts later than
     the first bit gives the same outputs at every index at least ``N R`` into it.
+
+    For a few outputs (the live node asks for one at a time) the same integers come from the
+    filter's impulse response instead, ``y[n] = sum_k h[k] b[n - k]`` over the last
+    ``N (R - 1) + 1`` bits (:func:`cic_weights`): exact in int64 as well, so both give the
+    same bits of output (tested), without the integrators' pass over the whole history.
     """
+    weights = cic_weights(ratio, order)
+    if indices.size * weights.size < order * bits.size:
+        codes = bits.astype(np.int64)
+        sums = [
+            int(np.dot(weights[: n + 1], codes[n::-1][: weights.size])) if n >= 0 else 0
+            for n in indices.tolist()
+        ]
+        out = np.array(sums, dtype=np.int64)
+        return np.asarray(out / float(ratio) ** order / (levels - 1), dtype=np.float64)
     state = bits.astype(np.int64)
     with np.errstate(over='ignore'):
         for _ in range(order):
@@ -404,6 +419,18 @@ def cic_density(
             values = np.where(at >= 0, state[np.maximum(at, 0)], 0)
             out += (-1) ** j * math.comb(order, j) * values
     return np.asarray(out / float(ratio) ** order / (levels - 1), dtype=np.float64)
+
+
+@functools.lru_cache(maxsize=16)
+def cic_weights(ratio: int, order: int) -> NDArray[np.int64]:
+    """The sinc^N impulse response: the boxcar of length R convolved with itself N times,
+    ``N (R - 1) + 1`` integer taps summing to ``R^N`` (read-only: shared by the cache)."""
+    weights = np.ones(1, dtype=np.int64)
+    box = np.ones(ratio, dtype=np.int64)
+    for _ in range(order):
+        weights = np.convolve(weights, box)
+    weights.flags.writeable = False
+    return weights
 
 
 class AxisLoop:
