@@ -156,6 +156,27 @@ class LoopSettings:
                 'reading at a fixed output rate, not at the input stamps',
             )
 
+    def warm_up(self, model: AxisModel) -> None:
+        """Load (or compile) the loop's kernel now, with one period of this loop on ``model``.
+
+        numba compiles or loads its cache on the first call (0.1-0.5 s); the live node calls
+        this before it spins, so no sample waits for it. Loading the cache from inside a
+        timer callback on sim time was seen to hang in the import machinery (a live node
+        then published one sample), which this also avoids.
+        """
+        run_loop(
+            model.oscillator,
+            self.period_ns,
+            np.zeros(1),
+            np.zeros(1),
+            force_n=self.feedback_force_n(model),
+            lead=self.lead,
+            integral_gain=self.integral_gain,
+            stop_m=model.stop_m,
+            levels=self.quantizer_levels,
+            full_scale_m=self.quantizer_full_scale_m(model),
+        )
+
     @property
     def period_ns(self) -> int:
         """``h`` [int ns]."""

@@ -137,6 +137,7 @@ class SensorNode(Node):
         if self._params.readout_mode == 'force_feedback':
             self._loop = LoopSettings.of(self._params)
             self._loop.check_output_mode(self._settings.output_mode)
+            self._loop.warm_up(self._axes['x'])  # the compiled kernel, before any callback
         self._factory = MessageFactory.for_rclpy()
         self._encoder = self._output_encoder(self._settings.frame_id)
         self._live: LiveSensor | None = None
@@ -482,15 +483,16 @@ class SensorNode(Node):
             if topic in ACCELERATION_TOPICS:
                 values = vector_to_sensor_axes(values, self._settings.mount_rpy_rad)
                 self._note_source(topic)
-            outcome = live.command(
-                command.kind, command.stamp_ns, values, now_ns=self._taken_at(command, arrival_ns)
-            )
+            taken_ns = self._taken_at(command, arrival_ns)
+            outcome = live.command(command.kind, command.stamp_ns, values, now_ns=taken_ns)
             if outcome == 'rejected':
                 self._warn(f'{topic}: {live.counters.last_rejection}')
                 return
             if outcome != 'applied':
+                off_ms = abs(taken_ns - command.stamp_ns) / 1e6
                 self._warn(
-                    f'{topic}: stamp {outcome} by more than the latency window: applied on arrival'
+                    f'{topic}: stamp {outcome} by more than the latency window '
+                    f'({off_ms:.1f} ms): applied on arrival'
                 )
             if self._settings.output_mode == 'on_input':
                 self._take_input_stamp(live, command.stamp_ns or arrival_ns)
