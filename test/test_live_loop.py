@@ -1,11 +1,10 @@
 """The force-feedback loop live (LiveSensor with a loop) against the offline loop, no graph.
 
 The offline loop (``Sensor.simulate``, the one ``replay`` runs) is the reference: the live
-loop runs the same kernel on the same seeded noise, so every sample whose commands had all
-arrived when it was made must carry exactly the same reading (the bits are the same), and the
-same displacement to rounding: the live input is re-based on the whole state at each restart,
-and the open-loop part it carries (up to 2 m a / k, 1e-7 m) rounds differently (measured
-3e-21 m; asserted below 1e-18 m, a billionth of a nanometre).
+loop runs the same kernel on the same seeded noise and carries the whole motion from edge to
+edge, so every sample whose commands had all arrived when it was made must carry exactly the
+same reading (the bits are the same) and exactly the same displacement, however often the
+live loop went back to a checkpoint.
 """
 
 from __future__ import annotations
@@ -85,14 +84,14 @@ def _readings(samples: list[Sample]) -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.parametrize('delay_ms', [0, 1, 3])
 def test_live_loop_is_the_offline_loop(delay_ms: int) -> None:
     """On time or up to 3 ms late (within the 5 ms window), the final samples are the
-    offline loop's: same readings bit for bit, same displacement to rounding."""
+    offline loop's: same readings and displacements bit for bit."""
     offline = _offline()
     live = _live()
     a, x = _readings(_run(live, delay_ns=delay_ms * MS))
     final = _final(delay_ms * MS)
     assert final.sum() >= 120 - 4 * delay_ms  # the rest were published before a command
     np.testing.assert_array_equal(a[final], offline.acceleration_mps2[final])
-    assert np.abs(x[final] - offline.displacement_m[final]).max() < 1e-18
+    np.testing.assert_array_equal(x[final], offline.displacement_m[final])
     assert live.counters.late == live.counters.future == 0
     # the step is read: 100 m/s^2 on x within 1e-3 of the range, 20 ms after it
     settled = (STAMPS > START + 30 * MS) & (STAMPS < START + 40 * MS)
@@ -134,7 +133,7 @@ def test_first_order_hold_live_is_the_offline_ramp() -> None:
     offline = _offline(ramp, sensor, hold='foh')
     inside = STAMPS < START + 59 * MS  # after the last command offline holds, live extrapolates
     np.testing.assert_array_equal(a[inside], offline.acceleration_mps2[inside])
-    assert np.abs(x[inside] - offline.displacement_m[inside]).max() < 1e-18
+    np.testing.assert_array_equal(x[inside], offline.displacement_m[inside])
 
 
 def test_checkpoints_stay_within_the_window() -> None:

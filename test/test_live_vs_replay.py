@@ -62,12 +62,16 @@ LOOP = {
     'brownian_noise': 'true',
     'damping_n_s_per_m': '1e-6',
     'noise_seed': '3',
+    # the bits do not depend on the clock rate being 1 MHz; 250 kHz keeps the node light on
+    # a loaded machine (what the node keeps up with is bench_node.py --loop)
+    'loop_rate_hz': '2.5e5',
 }
 
 
 def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
-    """The live loop (1 MHz, decimated to 1 kHz) is replay's loop: same kernel, same seeded
-    noise, same edges from the bag's start, so the readings are equal bit for bit."""
+    """The live loop (decimated to 1 kHz) is replay's loop: same kernel, same seeded
+    noise, same edges from the bag's start, so readings and displacements are equal bit for
+    bit."""
     commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
     make('scenario', 'step', '--out', commands, '--duration', '0.3', '--amplitude', '100')
     node_args = [
@@ -82,6 +86,7 @@ def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
         env=isolated_env(new_domain()),
         node_args=node_args,
         sense_topology='differential',
+        delay_s=0.2,  # samples wait 0.2 s for late commands: final on a loaded machine
     )
     assert run.record_code == 0, run.record_stderr
     assert run.node_code == 0, run.node_stderr
@@ -101,8 +106,8 @@ def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
     np.testing.assert_array_equal(a, b)
     assert abs(b[-100:, 0].mean() - 100.0) < 1.0  # the step, read through the loop
     x_live, x_offline = _displacement(recorded), _displacement(replayed)
-    x = np.array([x_live[s] for s in stamps]) - np.array([x_offline[s] for s in stamps])
-    assert np.abs(x).max() < 1e-18  # rounding of the re-based input (test_live_loop.py)
+    x = np.array([x_live[s] for s in stamps])
+    np.testing.assert_array_equal(x, np.array([x_offline[s] for s in stamps]))
 
 
 def test_a_differential_live_run_records_both_plates_as_the_replay(tmp_path: Path) -> None:

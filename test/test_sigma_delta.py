@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -13,8 +14,9 @@ from support import call, make
 from mems_accel import Commands, Sensor
 from mems_accel.constants import EPSILON_0_F_PER_M
 from mems_accel.errors import ParameterError
-from mems_accel.motion.dynamics import Oscillator, propagate, propagate_scalar
+from mems_accel.motion.dynamics import Oscillator, propagate_scalar
 from mems_accel.motion.inputs import InputSegments, hold_commands
+from mems_accel.motion.simulate import period_responses
 from mems_accel.readout import sigma_delta as sd
 
 LOOP = {'sense_topology': 'differential', 'readout_mode': 'force_feedback'}
@@ -91,20 +93,47 @@ def test_each_loop_period_is_an_exact_zoh_step() -> None:
     osc = MODEL.oscillator
     count, h = 3000, SETTINGS.period_ns
     a = 0.4 * FULL
-    tau = np.arange(count) * h * 1e-9
-    x_in, v_in = propagate(osc, 0.0, 0.0, MODEL.proof_mass_kg * a, 0.0, tau)
+    segments = InputSegments.constant(0, MODEL.proof_mass_kg * a)
+    drive = period_responses(osc, segments, 0, h, count)
     force = SETTINGS.feedback_force_n(MODEL)
     run = sd.run_loop(
-        osc, h, x_in, v_in, force_n=force, lead=0.8, integral_gain=1e-3, stop_m=MODEL.stop_m
+        osc, h, *drive, force_n=force, lead=0.8, integral_gain=1e-3, stop_m=MODEL.stop_m
     )
     x = v = 0.0  # the whole axis, period by period, force m a - b F_fb held
     expected = []
     for bit in run.bits.tolist():
         expected.append(x)
         x, v = propagate_scalar(osc, x, v, MODEL.proof_mass_kg * a - bit * force, 0.0, h * 1e-9)
-    # superposition of two exact parts vs one: rounding of ~1e-16 of the input's ~1e-7 m
-    np.testing.assert_allclose(run.displacement_m, expected, rtol=0, atol=1e-20)
+    # the free step plus two forced parts against one propagate: rounding of the nm motion
+    np.testing.assert_allclose(run.displacement_m, expected, rtol=0, atol=1e-22)
     assert run.contacts == 0
+
+
+def test_period_responses_by_hand_and_with_breakpoints_inside() -> None:
+    """The input's share of a period from rest: one propagate where one piece holds; pieces
+    walked where a command falls inside a period; a repeated held value is no breakpoint."""
+    osc = MODEL.oscillator
+    h = SETTINGS.period_ns
+    m = MODEL.proof_mass_kg
+    stamps = [0, 2 * h + 300, 3 * h, 5 * h + 1]
+    values = [1.0, 2.0, 2.0, -1.0]
+    segments = hold_commands(stamps, [m * value for value in values], 'zoh')
+    x, v = period_responses(osc, segments, 0, h, 7)
+    for n in range(7):  # each period from rest, piece by piece at 1 ns resolution of stamps
+        lo, hi = n * h, (n + 1) * h
+        cuts = sorted({lo, hi, *(t for t in stamps if lo < t < hi)})
+        px = pv = 0.0
+        for begin, end in itertools.pairwise(cuts):
+            force = m * values[max(i for i, t in enumerate(stamps) if t <= begin)]
+            px, pv = propagate_scalar(osc, px, pv, force, 0.0, (end - begin) * 1e-9)
+        assert (x[n], v[n]) == pytest.approx((px, pv), rel=1e-12, abs=1e-30)
+    # the loop's state after the 7 periods with no feedback equals one propagate per piece
+    free = sd.run_loop(osc, h, x, v, force_n=0.0, lead=0.0, integral_gain=0.0, stop_m=1.0)
+    px, pv = 0.0, 0.0
+    for begin, end, value in [(0, 2 * h + 300, 1.0), (2 * h + 300, 5 * h + 1, 2.0),
+                              (5 * h + 1, 7 * h, -1.0)]:  # fmt: skip
+        px, pv = propagate_scalar(osc, px, pv, m * value, 0.0, (end - begin) * 1e-9)
+    assert (free.state.x_m, free.state.v_m_per_s) == pytest.approx((px, pv), rel=1e-12)
 
 
 def _reference_loop(
@@ -125,29 +154,28 @@ def _reference_loop(
 ):
     """The recurrence in pure Python, written from the module's docstring (the loop as it was
     before it was compiled): bits, x, v at each edge, the state, the edges on a stop, and the
-    arrivals (edge, |v| before pinning)."""
+    arrivals (edge, |v| before pinning). ``x_in``, ``v_in``: the input's share of each
+    period."""
     from mems_accel.motion.dynamics import discretize
 
     step = discretize(osc, h)
     (a11, a12), (a21, a22) = step.state_matrix.tolist()
     g1, g2 = step.input_now.tolist()
     extra = [0.0] * x_in.size if noise is None else noise.tolist()
-    xf, vf, previous, total = state.x_m, state.v_m_per_s, state.previous_m, state.integral_m
+    x, v, previous, total = state.x_m, state.v_m_per_s, state.previous_m, state.integral_m
     on_stop = state.on_stop
     bits, seen, seen_v, pinned, arrivals = [], [], [], 0, []
     for n, (xin, vin, f) in enumerate(zip(x_in.tolist(), v_in.tolist(), extra, strict=True)):
-        x = xin + xf
         if abs(x) >= stop_m:
             pinned += 1
             if not on_stop:
-                arrivals.append((n, abs(vin + vf)))
+                arrivals.append((n, abs(v)))
             on_stop = True
-            x = math.copysign(stop_m, x)
-            xf, vf = x - xin, -vin
+            x, v = math.copysign(stop_m, x), 0.0
         else:
             on_stop = False
         seen.append(x)
-        seen_v.append(vin + vf)
+        seen_v.append(v)
         e = x - offset_m
         total += e
         y = e - lead * previous + integral_gain * total
@@ -160,8 +188,8 @@ def _reference_loop(
             u = f - (bit / (levels - 1)) * force_n
         previous = e
         bits.append(bit)
-        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
-    return bits, seen, seen_v, (xf, vf, previous, total, on_stop), pinned, arrivals
+        x, v = a11 * x + a12 * v + g1 * u + xin, a21 * x + a22 * v + g2 * u + vin
+    return bits, seen, seen_v, (x, v, previous, total, on_stop), pinned, arrivals
 
 
 @pytest.mark.parametrize('fraction', [0.3, -0.9, 1.6, -12.0])
@@ -178,12 +206,14 @@ def test_compiled_kernel_is_the_pure_python_loop_bit_for_bit(
     h = SETTINGS.period_ns
     count = 4000
     force = SETTINGS.feedback_force_n(MODEL)
-    tau = np.arange(count) * h * 1e-9
-    x_in, v_in = propagate(osc, 1e-9, -2e-4, MODEL.proof_mass_kg * fraction * FULL, 0.0, tau)
+    # held from 0 and stepped by 1 % at 1.5 periods (off the grid)
+    values = MODEL.proof_mass_kg * fraction * FULL * np.array([1.0, 1.01])
+    segments = hold_commands([0, 3 * h // 2], values, 'zoh')
+    x_in, v_in = period_responses(osc, segments, 0, h, count)
     rng = np.random.default_rng(11)
     noise = 0.7 * force * rng.standard_normal(count) if noisy else None
     stop = 2e-9 if tight else MODEL.stop_m  # tight: on and off the stops many times
-    start = sd.LoopState(3e-10, 1e-5, 2e-10, -4e-8, noisy) if noisy else sd.LoopState()
+    start = sd.LoopState(3e-10, 1e-5, 2e-10, -4e-8, noisy) if noisy else sd.LoopState(1e-9, -2e-4)
     kwargs = {
         'force_n': force,
         'lead': 0.8,
@@ -314,7 +344,7 @@ def test_quantization_noise_is_second_order_shaped_above_f_n(axis: str) -> None:
     run = sd.run_loop(
         model.oscillator,
         1000,
-        *_open_loop(model.oscillator, segments, periods),
+        *period_responses(model.oscillator, segments, 0, 1000, periods),
         force_n=SETTINGS.feedback_force_n(model),
         lead=SETTINGS.lead,
         integral_gain=SETTINGS.integral_gain,
@@ -325,13 +355,6 @@ def test_quantization_noise_is_second_order_shaped_above_f_n(axis: str) -> None:
     band = (freqs >= 15e3) & (freqs <= 60e3)
     slope = np.polyfit(np.log10(freqs[band]), 10 * np.log10(psd[band]), 1)[0]
     assert slope == pytest.approx(40.0, abs=8.0)  # measured 39.5 (x), 37.6 (z)
-
-
-def _open_loop(osc: Oscillator, segments: InputSegments, periods: int):
-    from mems_accel.motion.simulate import evaluate, segment_states
-
-    states = segment_states(osc, segments, 0)
-    return evaluate(osc, states, np.arange(periods, dtype=np.int64) * 1000)
 
 
 def test_overload_beyond_the_range_is_counted() -> None:
@@ -514,7 +537,7 @@ def test_without_a_writable_cache_the_kernel_compiles_in_memory(
 
     cached = loop_kernel.kernel()
     loop_kernel.kernel.cache_clear()
-    args = (MODEL.oscillator, SETTINGS.period_ns, np.full(500, 1e-8), np.zeros(500))
+    args = (MODEL.oscillator, SETTINGS.period_ns, np.full(500, 1e-13), np.zeros(500))
     kwargs = {'force_n': 1e-8, 'lead': 0.8, 'integral_gain': 1e-3, 'stop_m': 1e-6}
     try:
         with monkeypatch.context() as patch:

@@ -10,6 +10,8 @@ displacement at tau = 10 s), with no recurrence to accumulate it.
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -17,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import CommandError
-from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate
+from .dynamics import NS_PER_S, FloatArray, Oscillator, propagate, propagate_scalar
 from .inputs import InputSegments, IntArray
 from .trajectory import (
     AxisState,
@@ -66,6 +68,76 @@ def segment_states(
         xs[i + 1] = x
         vs[i + 1] = v
     return SegmentStates(seen, np.array(xs), np.array(vs))
+
+
+def period_responses(
+    osc: Oscillator,
+    segments: InputSegments,
+    start_ns: int,
+    period_ns: int,
+    count: int,
+) -> tuple[FloatArray, FloatArray]:
+    """The input's share of each step of a uniform grid: displacement [m] and velocity [m/s]
+    at ``t_(n+1)`` from rest at ``t_n`` under the input over ``[t_n, t_(n+1))``.
+
+    ``t_n = start_ns + n period_ns``, ``n < count``. The state at the grid then follows from
+    ``s_(n+1) = A s_n + r_n`` (``A``: the free step of :func:`~.dynamics.discretize`) plus
+    whatever else acts over the period (the force-feedback loop's held force), exactly: the
+    axis is linear, and each ``r_n`` is one :func:`~.dynamics.propagate` over the linear piece
+    that holds the period (linear in its force and slope: the unit responses once, then
+    vectorised), or, where a breakpoint falls strictly inside it, the pieces walked one after
+    the other.
+    """
+    edges = start_ns + period_ns * np.arange(count + 1, dtype=np.int64)
+    if count <= 0 or not segments.start_ns.size:
+        return np.zeros(max(count, 0)), np.zeros(max(count, 0))
+    force, slope = segments.at(edges[:-1])
+    (x_per_n, v_per_n), (x_per_slope, v_per_slope) = _unit_responses(osc, period_ns)
+    x = force * x_per_n + slope * x_per_slope
+    v = force * v_per_n + slope * v_per_slope
+    for n in _periods_with_a_change(segments, start_ns, period_ns, edges):
+        low, high = int(edges[n]), int(edges[n + 1])
+        starts = segments.start_ns
+        cuts = [low, *starts[(starts > low) & (starts < high)].tolist(), high]
+        piece_x = piece_v = 0.0
+        for begin, end in itertools.pairwise(cuts):
+            f, u = segments.at(np.array([begin]))
+            piece_x, piece_v = propagate_scalar(
+                osc, piece_x, piece_v, float(f[0]), float(u[0]), (end - begin) / NS_PER_S
+            )
+        x[n], v[n] = piece_x, piece_v
+    return x, v
+
+
+@functools.lru_cache(maxsize=64)
+def _unit_responses(
+    osc: Oscillator, period_ns: int
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``(x, v)`` after one period from rest under a unit force [per N] and a unit force
+    slope [per N/s] (the input's share of a period is linear in both)."""
+    h = period_ns / NS_PER_S
+    force = propagate_scalar(osc, 0.0, 0.0, 1.0, 0.0, h)
+    slope = propagate_scalar(osc, 0.0, 0.0, 0.0, 1.0, h)
+    return force, slope
+
+
+def _periods_with_a_change(
+    segments: InputSegments, start_ns: int, period_ns: int, edges: IntArray
+) -> list[int]:
+    """The periods (indices) in which the input changes its force or slope strictly inside:
+    a breakpoint off the grid that does not just repeat the held value."""
+    starts = segments.start_ns
+    off_grid = (starts > edges[0]) & (starts < edges[-1]) & ((starts - start_ns) % period_ns != 0)
+    periods = set()
+    for i in np.flatnonzero(off_grid).tolist():
+        before_force = before_slope = 0.0  # before the first breakpoint: no input
+        if i > 0:
+            before_slope = float(segments.slope_n_per_s[i - 1])
+            elapsed_s = (starts[i] - starts[i - 1]) / NS_PER_S
+            before_force = float(segments.force_n[i - 1]) + before_slope * elapsed_s
+        if segments.slope_n_per_s[i] != before_slope or segments.force_n[i] != before_force:
+            periods.add(int((starts[i] - start_ns) // period_ns))
+    return sorted(periods)
 
 
 def evaluate(

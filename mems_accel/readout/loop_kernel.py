@@ -4,19 +4,20 @@ One call runs the recurrence of :func:`mems_accel.readout.sigma_delta.run_loop` 
 loop periods, on plain float64 arrays and scalars, in the same order of operations as the
 pure-Python loop it replaces, so the bits and states are the same to the last bit (the tests
 hold them equal to a pure-Python reference over a grid of inputs, with stops and noise). Per
-edge ``n``, with the feedback part of the motion ``(xf, vf)``:
+edge ``n``, with the motion ``(x, v)`` at the edge:
 
-1. ``x = x_in[n] + xf``; if ``|x| >= stop`` the mass is on a stop: ``x = copysign(stop, x)``,
-   ``(xf, vf) = (x - x_in[n], -v_in[n])`` (pinned, inelastic); an edge on the stop whose
-   previous edge was free is an arrival, recorded with its impact speed ``|v_in[n] + vf|``
-   taken before pinning;
+1. if ``|x| >= stop`` the mass is on a stop: ``x = copysign(stop, x)``, ``v = 0`` (pinned,
+   inelastic); an edge on the stop whose previous edge was free is an arrival, recorded with
+   its impact speed ``|v|`` taken before pinning;
 2. ``e = x - offset``, ``total += e``, ``y = e - lead prev + k_i total``, ``prev = e``; with
    2 levels the comparator ``b = +1`` if ``y >= 0`` else ``-1``, ``u = noise[n] - b F_fb``;
    with ``L > 2`` levels the uniform quantizer of full scale ``y_fs``:
    ``k = clip(floor((y / y_fs + 1) (L - 1) / 2 + 1/2), 0, L - 1)``, the code
    ``b = 2 k - (L - 1)`` (odd integers for even L, even ones with a zero for odd L) and
    ``u = noise[n] - (b / (L - 1)) F_fb``;
-3. one exact ZOH step: ``(xf, vf) = A (xf, vf) + g u``.
+3. one exact step: ``(x, v) = A (x, v) + g u + (drive_x[n], drive_v[n])``, the held force's
+   ZOH step plus the input's own share of the period
+   (:func:`mems_accel.motion.simulate.period_responses`).
 
 numba is imported on the first call, not with the module (importing it costs about 0.3 s,
 which the open-loop paths and the command-line tools do not need; measurements in
@@ -39,13 +40,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-#: The recurrence's carried state: ``(xf, vf, previous, total, on_stop)``.
+#: The recurrence's carried state: ``(x, v, previous, total, on_stop)``.
 State = tuple[float, float, float, float, bool]
 
 
 def _comparator_loop(
-    x_in: NDArray[np.float64],
-    v_in: NDArray[np.float64],
+    drive_x: NDArray[np.float64],
+    drive_v: NDArray[np.float64],
     noise: NDArray[np.float64],
     matrix: tuple[float, float, float, float],
     gain: tuple[float, float],
@@ -56,8 +57,8 @@ def _comparator_loop(
     offset_m: float,
     levels: int,
     full_scale_m: float,
-    xf: float,
-    vf: float,
+    x: float,
+    v: float,
     previous: float,
     total: float,
     on_stop: bool,
@@ -75,25 +76,21 @@ def _comparator_loop(
     half = 0.5 * steps
     pinned = 0
     count = 0
-    for n in range(x_in.size):
-        xin = x_in[n]
-        vin = v_in[n]
-        x = xin + xf
-        if abs(x) >= stop_m:  # pinned on the stop: the feedback part takes the rest
+    for n in range(drive_x.size):
+        if abs(x) >= stop_m:  # pinned on the stop (inelastic)
             pinned += 1
             if not on_stop:
                 if count < capacity:
                     arrivals[count] = n
-                    speeds[count] = abs(vin + vf)
+                    speeds[count] = abs(v)
                 count += 1
             on_stop = True
             x = math.copysign(stop_m, x)
-            xf = x - xin
-            vf = -vin
+            v = 0.0
         else:
             on_stop = False
         seen[n] = x
-        seen_v[n] = vin + vf
+        seen_v[n] = v
         e = x - offset_m
         total += e
         y = e - lead * previous + integral_gain * total
@@ -110,8 +107,8 @@ def _comparator_loop(
             bits[n] = code
             u = noise[n] - (code / steps) * force_n
         previous = e
-        xf, vf = a11 * xf + a12 * vf + g1 * u, a21 * xf + a22 * vf + g2 * u
-    return xf, vf, previous, total, on_stop, pinned, count
+        x, v = a11 * x + a12 * v + g1 * u + drive_x[n], a21 * x + a22 * v + g2 * u + drive_v[n]
+    return x, v, previous, total, on_stop, pinned, count
 
 
 @functools.cache
@@ -136,8 +133,8 @@ def kernel() -> Any:
 
 
 def comparator_loop(
-    x_in: NDArray[np.float64],
-    v_in: NDArray[np.float64],
+    drive_x: NDArray[np.float64],
+    drive_v: NDArray[np.float64],
     noise: NDArray[np.float64],
     matrix: tuple[float, float, float, float],
     gain: tuple[float, float],
@@ -156,12 +153,13 @@ def comparator_loop(
     arrivals: NDArray[np.int64],
     speeds: NDArray[np.float64],
 ) -> tuple[State, int, int]:
-    """Run the compiled recurrence over ``n = x_in.size`` edges, filling the output arrays.
+    """Run the compiled recurrence over ``n = drive_x.size`` edges, filling the output arrays.
 
     Parameters
     ----------
-    x_in, v_in
-        The open-loop state at each edge [m], [m/s] (float64, C-contiguous, size n).
+    drive_x, drive_v
+        The input's share of each period: the displacement [m] and velocity [m/s] it gives
+        at the period's end from rest at its start (float64, C-contiguous, size n).
     noise
         Force added to the feedback over each period [N] (size n).
     matrix, gain
@@ -173,7 +171,8 @@ def comparator_loop(
         The quantizer's levels L (2: the comparator) and, for L > 2, its full scale
         ``y_fs`` [m] (the compensator output at the top level).
     state
-        ``(xf, vf, previous, total, on_stop)`` where the previous call ended.
+        ``(x, v, previous, total, on_stop)`` where the previous call ended: the motion at
+        the first edge, the compensator's memory, whether the last edge was on a stop.
     bits, seen, seen_v
         Out (size n): the decisions (codes ``b``, int8 for 2 levels, int16 beyond), the
         displacement and velocity at each edge (after pinning).
@@ -187,9 +186,9 @@ def comparator_loop(
         The state after the last period, the edges on a stop, and the arrivals (all of them,
         also beyond the capacity of ``arrivals``).
     """
-    xf, vf, previous, total, on_stop, pinned, arrived = kernel()(
-        x_in,
-        v_in,
+    x, v, previous, total, on_stop, pinned, arrived = kernel()(
+        drive_x,
+        drive_v,
         noise,
         matrix,
         gain,
@@ -207,4 +206,4 @@ def comparator_loop(
         arrivals,
         speeds,
     )
-    return (xf, vf, previous, total, bool(on_stop)), int(pinned), int(arrived)
+    return (x, v, previous, total, bool(on_stop)), int(pinned), int(arrived)

@@ -22,11 +22,14 @@ Per axis, at every edge ``t_n = t0 + n h`` of the loop clock (``h = 1 / loop_rat
    away from, taken at the centre: the loop holds ``|x| << d0``, and the relative error of the
    force is ``2 |x| / d0``).
 
-The axis is linear between the stops, so the motion is the sum of the open-loop response to
-the commands (exact at the clock edges, vectorised: :func:`mems_accel.motion.simulate.evaluate`
-without stops) and the response to the feedback force, which is constant over each period and
-so advances by one exact zero-order-hold step of :func:`mems_accel.motion.dynamics.discretize`
-per period. The only sequential part is the two-state recurrence with the comparator, compiled
+The axis is linear between the stops, so over each period the motion advances by the exact
+free step of :func:`mems_accel.motion.dynamics.discretize`, plus the zero-order-hold response
+to the feedback force held over the period, plus the input's own share of the period (the
+response from rest to the commands over it, exact and vectorised:
+:func:`mems_accel.motion.simulate.period_responses`). The state carried from edge to edge is
+the whole motion, so a run can stop at any edge and go on from there (the live node's
+checkpoints) with the same numbers. The only sequential part is that two-state recurrence
+with the comparator, compiled
 with numba (:mod:`mems_accel.readout.loop_kernel`; tens of millions of periods per second on
 this machine against about a million in pure Python: ``bench/``). Brownian noise
 (``brownian_noise``) enters as a force, white over the loop's Nyquist band and held per period,
@@ -66,7 +69,7 @@ from ..errors import MemsAccelError, ParameterError
 from ..motion.dynamics import NS_PER_S, FloatArray, Oscillator, discretize
 from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import period_ns
-from ..motion.simulate import SegmentStates, evaluate, segment_states
+from ..motion.simulate import period_responses
 from ..motion.trajectory import ContactEvent
 from .chain import Readings, Readout, opposite_capacitance_f
 from .loop_kernel import comparator_loop
@@ -214,9 +217,9 @@ class LoopSettings:
 class LoopState:
     """What the loop carries from one period to the next (and from one chunk to the next).
 
-    ``x_m``, ``v_m_per_s``: the feedback part of the motion; ``previous_m``: the last
-    pick-off; ``integral_m``: the compensator's sum of pick-offs; ``on_stop``: the last edge
-    was on a stop (the next one on it is not an arrival).
+    ``x_m``, ``v_m_per_s``: the motion at the next edge; ``previous_m``: the last pick-off;
+    ``integral_m``: the compensator's sum of pick-offs; ``on_stop``: the last edge was on a
+    stop (the next one on it is not an arrival).
     """
 
     x_m: float = 0.0
@@ -239,10 +242,8 @@ class LoopCheckpoint:
         The next edge to simulate, counted from the loop's origin.
     time_ns
         Its instant [int ns].
-    oscillator, open_loop
-        The open-loop motion the loop ran on (its part of the state at ``time_ns``).
     state
-        The feedback part of the motion and the compensator's memory at ``time_ns``.
+        The motion and the compensator's memory at ``time_ns``.
     bits, first_bit
         The decimator's history: the last bits, from edge ``first_bit``.
     rng
@@ -253,20 +254,12 @@ class LoopCheckpoint:
 
     edge: int
     time_ns: int
-    oscillator: Oscillator
-    open_loop: SegmentStates
     state: LoopState
     bits: NDArray[np.int8]
     first_bit: int
     rng: Mapping[str, Any] | None
     contacts: int
     contact_events: tuple[ContactEvent, ...] = ()
-
-    def motion(self) -> tuple[float, float]:
-        """The whole motion at ``time_ns``: displacement [m] and velocity [m/s], open-loop
-        part plus feedback part."""
-        x, v = evaluate(self.oscillator, self.open_loop, np.array([self.time_ns]))
-        return float(x[0]) + self.state.x_m, float(v[0]) + self.state.v_m_per_s
 
 
 @dataclass(frozen=True)
@@ -310,8 +303,8 @@ class LoopRun:
 def run_loop(
     osc: Oscillator,
     period_ns: int,
-    input_x_m: FloatArray,
-    input_v_m_per_s: FloatArray,
+    drive_x_m: FloatArray,
+    drive_v_m_per_s: FloatArray,
     *,
     force_n: float,
     lead: float,
@@ -324,22 +317,25 @@ def run_loop(
     levels: int = 2,
     full_scale_m: float = 0.0,
 ) -> LoopRun:
-    """The sequential part: comparator and feedback over the open-loop motion at the edges.
+    """The sequential part: the motion edge by edge under the input and the feedback.
 
-    ``input_x_m``, ``input_v_m_per_s``: the open-loop (feedback-free) state at each edge;
+    ``drive_x_m``, ``drive_v_m_per_s``: the input's share of each period, the state it gives
+    at the period's end from rest at its start
+    (:func:`~mems_accel.motion.simulate.period_responses`);
     ``offset_m``: the operating point the pick-off measures from; ``noise_force_n``: a force
-    added to the feedback over each period [N]; ``state``: where a previous run ended (None:
-    at rest); ``max_events``: the arrivals whose edge and speed are kept (all are counted);
+    added to the feedback over each period [N]; ``state``: the motion at the first edge and
+    the compensator's memory, where a previous run ended (None: at rest at x = 0);
+    ``max_events``: the arrivals whose edge and speed are kept (all are counted);
     ``levels``: the quantizer's (2: the comparator), ``full_scale_m``: its ``y_fs`` [m]
     (needed with more than 2 levels).
-    Each period is one exact ZOH step; the recurrence is
+    Each period is one exact step; the recurrence is
     :func:`mems_accel.readout.loop_kernel.comparator_loop` (compiled).
     """
     step = discretize(osc, period_ns)
     (a11, a12), (a21, a22) = step.state_matrix.tolist()
     g1, g2 = step.input_now.tolist()
-    x_in = np.ascontiguousarray(input_x_m, dtype=np.float64)
-    v_in = np.ascontiguousarray(input_v_m_per_s, dtype=np.float64)
+    x_in = np.ascontiguousarray(drive_x_m, dtype=np.float64)
+    v_in = np.ascontiguousarray(drive_v_m_per_s, dtype=np.float64)
     size = x_in.size
     if v_in.size != size or (noise_force_n is not None and noise_force_n.size != size):
         raise MemsAccelError('run_loop: the inputs and the noise need one value per edge')
@@ -359,7 +355,7 @@ def run_loop(
     start = state or LoopState()
     arrivals = np.zeros(max(0, max_events), dtype=np.int64)
     speeds = np.zeros(arrivals.size)
-    (xf, vf, previous, total, on_stop), pinned, arrived = comparator_loop(
+    (x, v, previous, total, on_stop), pinned, arrived = comparator_loop(
         x_in,
         v_in,
         noise,
@@ -391,7 +387,7 @@ def run_loop(
         seen,
         seen_v,
         arrived,
-        LoopState(xf, vf, previous, total, on_stop),
+        LoopState(x, v, previous, total, on_stop),
         arrivals[:kept],
         speeds[:kept],
         pinned,
@@ -485,13 +481,9 @@ class AxisLoop:
         self.start_ns = start_ns
         self.ratio = settings.ratio(output_rate_hz)
         self.force_n = settings.feedback_force_n(model)
-        if not biased:
-            segments = model.with_bias(segments, start_ns)
+        #: The input force [N], bias included.
+        self.segments = segments if biased else model.with_bias(segments, start_ns)
         rest = model.rest_state
-        begin_ns, (x0, v0) = start_ns, (rest.x_m, rest.v_m_per_s)
-        if resume is not None:
-            begin_ns, (x0, v0) = resume.time_ns, resume.motion()
-        self._states = segment_states(model.oscillator, segments, begin_ns, x0_m=x0, v0_m_per_s=v0)
         self._sigma = 0.0
         if settings.brownian and model.damping_n_s_per_m > 0.0:
             self._sigma = math.sqrt(
@@ -503,7 +495,9 @@ class AxisLoop:
             )
         seed = np.random.SeedSequence(settings.seed, spawn_key=(SEED_KEY, axis_index))
         self._rng = np.random.default_rng(seed)
-        self._state = LoopState(on_stop=bool(abs(rest.x_m) >= model.stop_m))
+        self._state = LoopState(
+            rest.x_m, rest.v_m_per_s, on_stop=bool(abs(rest.x_m) >= model.stop_m)
+        )
         empty = np.zeros(0)
         self.last_run = LoopRun(np.zeros(0, dtype=np.int8), empty, empty, 0, self._state)
         self._next = 0  # the next edge to simulate
@@ -520,7 +514,7 @@ class AxisLoop:
         self.contacts = 0
         self.contact_events: list[ContactEvent] = []
         if resume is not None:
-            self._state = replace(resume.state, x_m=0.0, v_m_per_s=0.0)
+            self._state = resume.state
             self._next = self._edge0 = resume.edge
             self.bits, self.first_bit = resume.bits, resume.first_bit
             self.contacts = resume.contacts
@@ -528,14 +522,16 @@ class AxisLoop:
             if resume.rng is not None:
                 self._rng.bit_generator.state = resume.rng
 
+    @property
+    def next_edge_ns(self) -> int:
+        """The instant of the next edge to simulate [int ns]: the input before it is used."""
+        return self.start_ns + self.settings.period_ns * self._next
+
     def checkpoint(self) -> LoopCheckpoint:
         """The loop at its next edge (after the last one simulated), to resume from."""
-        h = self.settings.period_ns
         return LoopCheckpoint(
             edge=self._next,
-            time_ns=self.start_ns + h * self._next,
-            oscillator=self.model.oscillator,
-            open_loop=self._states,
+            time_ns=self.next_edge_ns,
             state=self._state,
             bits=self.bits,
             first_bit=self.first_bit,
@@ -554,15 +550,16 @@ class AxisLoop:
         last = int(indices[-1]) if indices.size else self._next - 1
         if last >= self._next:
             edges = self.start_ns + h * np.arange(self._next, last + 1, dtype=np.int64)
-            x_in, v_in = evaluate(self.model.oscillator, self._states, edges)
+            drive = period_responses(
+                self.model.oscillator, self.segments, int(edges[0]), h, edges.size
+            )
             noise = None
             if self._sigma:
                 noise = self._sigma * self._rng.standard_normal(edges.size)
             run = run_loop(
                 self.model.oscillator,
                 h,
-                x_in,
-                v_in,
+                *drive,
                 force_n=self.force_n,
                 lead=self.settings.lead,
                 integral_gain=self.settings.integral_gain,

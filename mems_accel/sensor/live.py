@@ -510,8 +510,7 @@ class LiveSensor:
             for axis in AXES
         ]
         found = [change for change in changes if change is not None]
-        if found:
-            self._loop.restart(self.axes, segments, from_ns=min(found))
+        self._loop.update(segments, changed_ns=min(found) if found else None)
 
     @staticmethod
     def _filter_states(walkers: dict[str, AxisTrajectory]) -> dict[str, tuple[float, ...]]:

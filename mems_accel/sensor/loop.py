@@ -133,6 +133,25 @@ class LiveLoop:
         self._checkpoints.append(checkpoints)
         return sample
 
+    def update(self, segments: dict[str, InputSegments], *, changed_ns: int | None) -> None:
+        """The input is now ``segments``, another input from ``changed_ns`` on (None: the same
+        input, maybe with other breakpoints).
+
+        A change at or after the loops' next edge only replaces the input they run on (no
+        period already run saw it); an earlier one restarts them (:meth:`restart`). Either
+        way the loops then run on ``segments`` itself, whose breakpoints (and so rounding)
+        are those ``replay`` sees.
+        """
+        axis = next(iter(self._loops.values()))
+        if changed_ns is not None and changed_ns < axis.next_edge_ns:
+            self.restart(self._models(), segments, from_ns=changed_ns)
+            return
+        for name, loop in self._loops.items():
+            loop.segments = segments[name]
+
+    def _models(self) -> dict[str, AxisModel]:
+        return {name: loop.model for name, loop in self._loops.items()}
+
     def restart(
         self, axes: dict[str, AxisModel], segments: dict[str, InputSegments], *, from_ns: int
     ) -> None:
