@@ -5,8 +5,10 @@ output sample's last loop edge, the very loop that ``replay`` and ``Sensor.simul
 one go (same kernel, same seeded force noise, same decimator). The loop is sequential, so a
 command that arrives after the loop passed its stamp cannot be patched in: after every
 sample each axis leaves a :class:`~mems_accel.readout.sigma_delta.LoopCheckpoint` at its next
-edge, and a change of the input from ``t`` on restarts the loops from the latest checkpoint at
-or before ``t`` (at most one output period before it), re-running the loop from there.
+edge (the whole motion there, so going on from one gives the same numbers as never having
+stopped), and a change of the input from ``t`` on before the loops' next edge restarts them
+from the latest checkpoint at or before ``t`` (at most one output period before it),
+re-running the loop from there; a later change only hands the loops the new input.
 
 Checkpoints are kept back to the latest one at or before the anchor of
 :class:`~mems_accel.sensor.live.LiveSensor` (``now - max_command_latency``): memory and the
