@@ -5,9 +5,12 @@ sampled at 1 kHz (two samples per command), in-process: the load that grew the n
 and late samples (issue 17). Every ``--block`` commands it prints the median time per
 command (with its two samples) over the block and the resident memory at the block's end
 (with ``--trace``: the memory traced by tracemalloc instead, which slows every call). A
-bounded history gives flat columns.
+bounded history gives flat columns. ``--sense-voltage`` and ``--topology`` bias the sense
+electrodes (the walker then asks the dynamic pull-in barrier at every command); ``--sigma`` is
+the commands' spread.
 
     python bench/bench_live_history.py [--commands 100000] [--block 10000] [--trace]
+        [--sense-voltage V] [--topology single|differential] [--sigma 300]
 """
 
 from __future__ import annotations
@@ -38,10 +41,19 @@ def main() -> None:
     parser.add_argument('--block', type=int, default=10_000)
     parser.add_argument('--damping', type=float, default=1e-6, help='b [N s/m]')
     parser.add_argument('--trace', action='store_true', help='tracemalloc, not RSS')
+    parser.add_argument('--sense-voltage', type=float, default=0.0, help='V [V]')
+    parser.add_argument('--topology', choices=('single', 'differential'), default='single')
+    parser.add_argument('--sigma', type=float, default=300.0, help='commands, m/s^2 rms')
     args = parser.parse_args()
-    sensor = Sensor.from_values({'damping_n_s_per_m': args.damping})
+    sensor = Sensor.from_values(
+        {
+            'damping_n_s_per_m': args.damping,
+            'sense_voltage_v': args.sense_voltage,
+            'sense_topology': args.topology,
+        }
+    )
     rng = np.random.default_rng(0)
-    values = rng.normal(0.0, 300.0, (args.commands, 3)).tolist()
+    values = rng.normal(0.0, args.sigma, (args.commands, 3)).tolist()
     if args.trace:
         tracemalloc.start()
     live = LiveSensor(sensor.axes, start_ns=T0)
