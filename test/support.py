@@ -10,8 +10,14 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from mems_accel import Sensor
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'mems_accel.yaml'
@@ -125,3 +131,20 @@ def make(tool: str, *args: object) -> None:
     goes to pytest's capture of the test, shown if it fails)."""
     code = _exit_code(tool, *args)
     assert code == 0, f'{tool} exited {code}'
+
+
+def assert_live_pull_in(
+    sensor: Sensor, force_n: float, stamps: np.ndarray, x_m: np.ndarray
+) -> None:
+    """The live sensor under a force step on x at 0 samples ``x_m`` (offline's) at ``stamps``,
+    with one contact, a dynamic pull-in on x."""
+    import numpy as np  # here: most users of this module need neither
+
+    from mems_accel.sensor.live import LiveSensor
+
+    live = LiveSensor(sensor.axes, start_ns=0)
+    live.command('force', 0, (force_n, 0.0, 0.0), now_ns=0)
+    samples = np.array([live.sample(int(t)).displacement_m[0] for t in stamps])
+    np.testing.assert_allclose(samples, x_m, rtol=1e-12, atol=0)
+    assert live.counters.contacts == 1
+    assert (live.counters.pull_ins, live.counters.last_pull_in_axis) == (1, 'x')

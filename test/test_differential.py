@@ -207,5 +207,6 @@ def test_linearization_residual_of_two_plates_is_exact(ratio: float) -> None:
     exact = differential.net_force_n(area_m2=A, rest_gap_m=D0, voltage_v=v, displacement_m=x)
     residual = (exact - k_e * x) / ((K - k_e) * x)  # the neglected force over the restoring
     assert model.linearization_error(x) == pytest.approx(residual, rel=1e-9)
-    assert model.stops.barrier is None  # the single plate's dynamic pull-in does not apply
-    assert model.pull_in_step_force_n is None
+    # Dynamic pull-in of the pair (test_pair_pull_in.py): the walker asks the two-plate axis.
+    assert isinstance(model.nonlinear, differential.NonlinearPair)
+    assert model.stops.barrier is not None and model.stops.opposite_electrode

@@ -15,13 +15,13 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from support import assert_live_pull_in
 
 from mems_accel import Commands, Sensor
 from mems_accel.analysis import closed_form
 from mems_accel.analysis.design import design_figures
 from mems_accel.constants import EPSILON_0_F_PER_M
 from mems_accel.device.model import AxisModel
-from mems_accel.sensor.live import LiveSensor
 
 PAPER = Sensor().axes['x']
 K, M, D0, A = (
@@ -183,9 +183,4 @@ def test_the_simulation_lands_the_mass_on_the_electrode(damping: float) -> None:
         # The linear model on its own stays clear of the stop: this is the nonlinear pull.
         overshoot = closed_form.step_overshoot_ratio(axis.oscillator.damping_ratio)
         assert x_op + force / axis.effective_stiffness_n_per_m * (1 + overshoot) < 0.7 * STOP
-        live = LiveSensor(sensor.axes, start_ns=0)
-        live.command('force', 0, (force, 0.0, 0.0), now_ns=0)
-        samples = np.array([live.sample(int(t)).displacement_m[0] for t in stamps])
-        np.testing.assert_allclose(samples, run.displacement_m[:, 0], rtol=1e-12, atol=0)
-        assert live.counters.contacts == 1
-        assert (live.counters.pull_ins, live.counters.last_pull_in_axis) == (1, 'x')
+        assert_live_pull_in(sensor, force, stamps, run.displacement_m[:, 0])

@@ -38,11 +38,14 @@ Readout: ``C1 = eps0 A / (d0 - x)``, ``C2 = eps0 A / (d0 + x)`` give exactly
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import ClassVar
 
 from scipy.optimize import brentq
 
 from ..constants import EPSILON_0_F_PER_M
-from .electrostatics import OperatingPoint
+from .electrostatics import NonlinearAxis, OperatingPoint
 
 
 def net_force_n(
@@ -136,3 +139,98 @@ def differential_ratio(displacement_m: float, rest_gap_m: float) -> float:
     c1 = 1.0 / (rest_gap_m - displacement_m)
     c2 = 1.0 / (rest_gap_m + displacement_m)
     return (c1 - c2) / (c1 + c2)
+
+
+@dataclass(frozen=True, kw_only=True)
+class NonlinearPair(NonlinearAxis):
+    """The pair with the full electrostatic force: dynamic pull-in on either electrode.
+
+    ``m x'' + b x' + k x = u + c (1/(d0 - x)^2 - 1/(d0 + x)^2)``, ``c = eps0 A V^2 / 2``,
+    ``x`` from the centre (the operating point), the stops at ``+-stop_m``; the force toward
+    electrode 1 is :func:`net_force_n`, ``4 c d0 x / (d0^2 - x^2)^2``. Under a constant force
+    ``F`` the potential is
+
+        U(x) = k x^2 / 2 - F x - 2 c x^2 / (d0 (d0^2 - x^2))
+
+    (``-c/(d0 - x) - c/(d0 + x)`` less its value at the centre, written without the
+    cancellation). The restoring force ``R(x) = k x - 4 c d0 x / (d0^2 - x^2)^2`` is odd,
+    rises to ``R(x_p)`` at the fold ``x_p`` (:func:`fold_displacement_ratio`) and falls to
+    ``-inf`` at the electrode, so for ``|F| < R(x_p)`` there is a well in ``(-x_p, x_p)``
+    and a barrier on each side, ``x_u+`` in ``(x_p, d0)`` and ``x_u- = -x_u+(-F)``. A push
+    toward +x lowers the barrier on that side and raises the other; a mass inside both with
+    its energy below both tops never reaches an electrode. The decision code is
+    :class:`.NonlinearAxis`'s, over both sides.
+    """
+
+    electrode_sides: ClassVar[tuple[int, ...]] = (1, -1)
+
+    @cached_property
+    def fold_m(self) -> float:
+        """``x_p = d0 xi_p`` [m], where the restoring force peaks (d0 without bias)."""
+        k, d0 = self.stiffness_n_per_m, self.rest_gap_m
+        ratio = 4.0 * self.pull_coefficient / (k * d0**3)  # (V / V_PI,diff)^2
+        return d0 * fold_displacement_ratio(ratio)
+
+    def pull_n(self, x_m: float) -> float:
+        """The net force toward +x, ``4 c d0 x / ((d0 - x)(d0 + x))^2`` [N] (gaps floored)."""
+        d0, floor = self.rest_gap_m, self.gap_floor_m
+        gaps = max(d0 - x_m, floor) * max(d0 + x_m, floor)
+        return 4.0 * self.pull_coefficient * d0 * x_m / (gaps * gaps)
+
+    def restoring_n(self, x_m: float) -> float:
+        """``R(x) = k x - 4 c d0 x / (d0^2 - x^2)^2`` [N], for ``|x| < d0``."""
+        d0 = self.rest_gap_m
+        span = (d0 - x_m) * (d0 + x_m)
+        return x_m * (self.stiffness_n_per_m - 4.0 * self.pull_coefficient * d0 / (span * span))
+
+    def potential_j(self, x_m: float, force_n: float) -> float:
+        """``U(x) = k x^2 / 2 - F x - 2 c x^2 / (d0 (d0^2 - x^2))`` [J]."""
+        d0 = self.rest_gap_m
+        electric = 2.0 * self.pull_coefficient * x_m * x_m / (d0 * (d0 - x_m) * (d0 + x_m))
+        return 0.5 * self.stiffness_n_per_m * x_m * x_m - force_n * x_m - electric
+
+    def barrier_m(self, force_n: float, side: int = 1) -> float | None:
+        """The barrier toward electrode ``side`` under a constant force [m], clipped at the stop.
+
+        ``x_u+`` is the root of ``R(x) = F`` in ``(x_p, d0)``, where ``R`` falls; found in
+        the gap ``s = d0 - x`` by Brent's method, from ``s = d0 - x_p`` halved until the
+        electrostatic term wins. ``x_u-(F) = -x_u+(-F)``. None when ``F`` is past the fold
+        toward that side (``side F >= R(min(x_p, stop))``: no equilibrium short of that stop).
+        """
+        if side < 0:
+            mirrored = self.barrier_m(-force_n)
+            return None if mirrored is None else -mirrored
+        fold, stop = self.fold_m, self.stop_m
+        if self.restoring_n(min(fold, stop)) <= force_n:
+            return None  # past the fold (or pushed onto the stop): no well short of it
+        if fold >= stop:  # R rises all the way to the stop: the barrier is past it
+            return stop
+        d0 = self.rest_gap_m
+
+        def slope(s: float) -> float:  # U'(d0 - s)
+            return self.restoring_n(d0 - s) - force_n
+
+        s_high = d0 - fold
+        s_low = 0.5 * s_high
+        while slope(s_low) >= 0.0:
+            s_low *= 0.5
+        s_u = float(brentq(slope, s_low, s_high, xtol=1e-18, rtol=1e-15))
+        return min(d0 - s_u, stop)
+
+    @property
+    def static_pull_in_force_n(self) -> float:
+        """``R(min(x_p, stop))`` [N]: past it no equilibrium is left short of electrode 1.
+
+        Over ``m`` it is :func:`pull_in_acceleration_mps2` when the fold is inside the stops.
+        """
+        return self.restoring_n(min(self.fold_m, self.stop_m))
+
+    def well_m(self, force_n: float) -> float | None:
+        """The stable equilibrium in ``(-x_p, x_p)``, ``R(x) = F`` [m]; None: there is none."""
+        fold = min(self.fold_m, self.stop_m)
+        top = self.restoring_n(fold)
+        if abs(force_n) >= top:
+            return None
+        return float(
+            brentq(lambda x: self.restoring_n(x) - force_n, -fold, fold, xtol=1e-18, rtol=1e-15)
+        )

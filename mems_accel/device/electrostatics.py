@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -143,6 +145,12 @@ class NonlinearAxis:
     energy ``m v^2 / 2 + U(x)`` below ``U(x_b)``, ``x_b = min(x_u, stop)``, never reaches
     ``x_b``, with or without damping (damping only removes energy); at or above it, undamped,
     it passes ``x_b`` and lands on the electrode.
+
+    The decision (:meth:`contact`, :meth:`pull_in_step_force_n`, :meth:`turning_points_m`)
+    is written for every stop in :attr:`electrode_sides` that is an electrode, each with its
+    barrier (:meth:`barrier_m`): the two-plate axis,
+    :class:`mems_accel.device.differential.NonlinearPair`, changes only the force, the
+    potential, the barriers and the well.
     """
 
     stiffness_n_per_m: float
@@ -153,10 +161,26 @@ class NonlinearAxis:
     voltage_v: float
     stop_m: float
 
+    #: The stops that are electrodes (+1: x > 0 closes the sense gap; two plates add -1).
+    electrode_sides: ClassVar[tuple[int, ...]] = (1,)
+
     @property
     def pull_coefficient(self) -> float:
         """``c = eps0 A V^2 / 2`` [N m^2]: the pull is ``c / (d0 - x)^2``."""
         return 0.5 * EPSILON_0_F_PER_M * self.area_m2 * self.voltage_v**2
+
+    @property
+    def gap_floor_m(self) -> float:
+        """The smallest gap :meth:`pull_n` uses, 1e-3 of the contact gap [m].
+
+        Only an integration step that overshoots the stop gets there.
+        """
+        return 1e-3 * (self.rest_gap_m - self.stop_m)
+
+    def pull_n(self, x_m: float) -> float:
+        """The electrostatic force toward +x, ``c / (d0 - x)^2`` [N] (gap floored)."""
+        gap = max(self.rest_gap_m - x_m, self.gap_floor_m)
+        return self.pull_coefficient / (gap * gap)
 
     def potential_j(self, x_m: float, force_n: float) -> float:
         """``U(x) = k x^2 / 2 - F x - c / (d0 - x)`` [J] (a constant dropped)."""
@@ -167,11 +191,12 @@ class NonlinearAxis:
         """``m v^2 / 2 + U(x)`` [J]."""
         return 0.5 * self.mass_kg * v_m_per_s**2 + self.potential_j(x_m, force_n)
 
-    def barrier_m(self, force_n: float) -> float | None:
+    def barrier_m(self, force_n: float, side: int = 1) -> float | None:
         """``x_b = min(x_u, stop)`` under a constant force [m]; None: no equilibrium at all.
 
         ``x_u`` is found in the gap ``s = d0 - x`` between 0 and the turning point of
-        ``U'``, ``s* = (2 c / k)^(1/3)``, by Brent's method.
+        ``U'``, ``s* = (2 c / k)^(1/3)``, by Brent's method. ``side``: the electrode's, +1
+        (one plate has no other).
         """
         k, c, d0 = self.stiffness_n_per_m, self.pull_coefficient, self.rest_gap_m
         if c == 0.0:
@@ -187,6 +212,43 @@ class NonlinearAxis:
         s_u = float(brentq(slope, s_low, s_star, xtol=1e-18, rtol=1e-15))
         return min(d0 - s_u, self.stop_m)
 
+    @property
+    def static_pull_in_force_n(self) -> float:
+        """The constant force toward +x that leaves no equilibrium short of the stop [N].
+
+        The top of the restoring force ``k x - c / (d0 - x)^2`` at ``s* = (2 c / k)^(1/3)``,
+        at most the spring at the stop.
+        """
+        k, c, d0 = self.stiffness_n_per_m, self.pull_coefficient, self.rest_gap_m
+        if c == 0.0:
+            return k * self.stop_m
+        s_star = float((2.0 * c / k) ** (1.0 / 3.0))
+        return min(k * (d0 - s_star) - c / (s_star * s_star), k * self.stop_m)
+
+    def _barriers(self, force_n: float) -> tuple[float, ...] | None:
+        """:meth:`barrier_m` of every electrode side, in :attr:`electrode_sides` order.
+
+        None when a side has none (no well to be held in).
+        """
+        found = []
+        for side in self.electrode_sides:
+            barrier = self.barrier_m(force_n, side)
+            if barrier is None:
+                return None
+            found.append(barrier)
+        return tuple(found)
+
+    def _inside(self, x_m: float, barriers: tuple[float, ...]) -> bool:
+        """Whether ``x`` is short of the barrier on every electrode side."""
+        return all(
+            side * x_m < side * barrier
+            for side, barrier in zip(self.electrode_sides, barriers, strict=True)
+        )
+
+    def _top_j(self, force_n: float, barriers: tuple[float, ...]) -> float:
+        """The lowest barrier top, ``min U(x_b)`` over the electrode sides [J]."""
+        return min(self.potential_j(barrier, force_n) for barrier in barriers)
+
     def contact(
         self,
         x_m: float,
@@ -196,30 +258,43 @@ class NonlinearAxis:
         slope_n_per_s: float = 0.0,
         duration_s: float = math.inf,
     ) -> NonlinearContact | None:
-        """Whether and when the nonlinear motion from ``(x, v)`` reaches the electrode stop.
+        """Whether, when and on which side the nonlinear motion from ``(x, v)`` reaches an
+        electrode stop.
 
         The force is ``F + s t`` for ``duration_s`` [s] (inf: for ever). Exact decision: a
-        constant force with the energy below the barrier is None at once (see the class);
-        otherwise the nonlinear equation is integrated (scipy's LSODA, rtol 1e-10) until the
-        mass reaches the stop, or its energy falls below the barrier (constant force: it can
-        no longer get out), or the duration ends (at most 200 periods or 200 times b / k:
-        then None; so is an integration LSODA gives up on, in the fuzzed corners of the
-        parameter space). A mass on the stop that is not arriving is None (the walker
-        released it).
+        constant force with the mass short of every barrier and its energy below the lowest
+        one is None at once (see the class); otherwise the nonlinear equation is integrated
+        (scipy's LSODA, rtol 1e-10) until the mass reaches an electrode stop, or its energy
+        falls below the barriers (constant force: it can no longer get out), or the duration
+        ends (at most 200 periods or 200 times b / k: then None; so is an integration LSODA
+        gives up on, in the fuzzed corners of the parameter space). A mass on an electrode
+        stop that is not arriving is None (the walker released it).
         """
-        if x_m >= self.stop_m * (1.0 - 1e-12):
-            # On the stop: arriving is a contact now; leaving (the walker released it) is
-            # the linear model's business, or it would land again at once.
-            return NonlinearContact(0.0, v_m_per_s) if v_m_per_s > 0.0 else None
-        barrier = self.barrier_m(force_n)
+        for side in self.electrode_sides:
+            if side * x_m >= self.stop_m * (1.0 - 1e-12):
+                # On the stop: arriving is a contact now; leaving (the walker released it) is
+                # the linear model's business, or it would land again at once.
+                speed = side * v_m_per_s
+                return NonlinearContact(0.0, speed, side) if speed > 0.0 else None
+        barriers = self._barriers(force_n)
         if (
             slope_n_per_s == 0.0
-            and barrier is not None
-            and x_m < barrier
-            and self.energy_j(x_m, v_m_per_s, force_n) < self.potential_j(barrier, force_n)
+            and barriers is not None
+            and self._inside(x_m, barriers)
+            and self.energy_j(x_m, v_m_per_s, force_n) < self._top_j(force_n, barriers)
         ):
             return None
-        return self._integrate(x_m, v_m_per_s, force_n, slope_n_per_s, duration_s, barrier)
+        return self._integrate(x_m, v_m_per_s, force_n, slope_n_per_s, duration_s, barriers)
+
+    def _stop_event(self, side: int) -> Callable[[float, np.ndarray], float]:
+        """A terminal solve_ivp event: the mass arrives at the stop on ``side``."""
+
+        def at_stop(_t: float, y: np.ndarray) -> float:
+            return float(side * y[0] - self.stop_m)
+
+        at_stop.terminal = True  # type: ignore[attr-defined]
+        at_stop.direction = 1.0  # type: ignore[attr-defined]
+        return at_stop
 
     def _integrate(
         self,
@@ -228,15 +303,15 @@ class NonlinearAxis:
         force_n: float,
         slope_n_per_s: float,
         duration_s: float,
-        barrier: float | None,
+        barriers: tuple[float, ...] | None,
     ) -> NonlinearContact | None:
-        k, m, b, c, d0 = (
+        k, m, b, d0 = (
             self.stiffness_n_per_m,
             self.mass_kg,
             self.damping_n_s_per_m,
-            self.pull_coefficient,
             self.rest_gap_m,
         )
+        pull = self.pull_n
         wn = math.sqrt(k / m)
         # A horizon for "for ever": 200 periods or 200 slow time constants b / k, whichever
         # is longer. A mass above the barrier gets there within a few (near the boundary it
@@ -245,22 +320,19 @@ class NonlinearAxis:
         horizon = min(duration_s, 200.0 * max(2.0 * math.pi / wn, b / k))
 
         def rhs(t: float, y: np.ndarray) -> list[float]:
-            gap = max(d0 - y[0], 1e-3 * (d0 - self.stop_m))
             force = force_n + slope_n_per_s * t
-            return [y[1], (force + c / (gap * gap) - k * y[0] - b * y[1]) / m]
+            return [y[1], (force + pull(y[0]) - k * y[0] - b * y[1]) / m]
 
-        def at_stop(_t: float, y: np.ndarray) -> float:
-            return float(y[0] - self.stop_m)
-
-        at_stop.terminal = True  # type: ignore[attr-defined]
-        at_stop.direction = 1.0  # type: ignore[attr-defined]
-        events = [at_stop]
-        if slope_n_per_s == 0.0 and barrier is not None and b > 0.0:
-            top = self.potential_j(barrier, force_n)
+        sides = self.electrode_sides
+        events = [self._stop_event(side) for side in sides]
+        if slope_n_per_s == 0.0 and barriers is not None and b > 0.0:
+            top = self._top_j(force_n, barriers)
+            held = barriers  # for the closure: not None
 
             def trapped(_t: float, y: np.ndarray) -> float:
-                inside = float(y[0]) < barrier
-                return self.energy_j(float(y[0]), float(y[1]), force_n) - top if inside else 1.0
+                x = float(y[0])
+                inside = self._inside(x, held)
+                return self.energy_j(x, float(y[1]), force_n) - top if inside else 1.0
 
             trapped.terminal = True  # type: ignore[attr-defined]
             trapped.direction = -1.0  # type: ignore[attr-defined]
@@ -276,25 +348,23 @@ class NonlinearAxis:
                 rtol=1e-10,
                 atol=[1e-12 * d0, 1e-12 * d0 * wn],
             )
-        if solution.t_events[0].size:
-            return NonlinearContact(
-                float(solution.t_events[0][0]), float(solution.y_events[0][0][1])
-            )
-        return None
+        hits = [
+            (float(solution.t_events[i][0]), side * float(solution.y_events[i][0][1]), side)
+            for i, side in enumerate(sides)
+            if solution.t_events[i].size
+        ]
+        return NonlinearContact(*min(hits)) if hits else None
 
     def pull_in_step_force_n(self, x_m: float, *, relative_tolerance: float = 1e-6) -> float:
         """The smallest constant force from rest at ``x`` that lands the mass on the electrode.
 
-        Undamped, the energy criterion ``U_F(x) = U_F(x_b(F))`` is continuous in ``F`` and
-        solved by Brent's method; damped, the decision of :meth:`contact` is bisected between
-        that (damping only removes energy) and the static pull-in force (no equilibrium
-        left), to ``relative_tolerance``.
+        Toward +x (electrode 1). Undamped, the energy criterion ``U_F(x) = U_F(x_b(F))`` is
+        continuous in ``F`` and solved by Brent's method; damped, the decision of
+        :meth:`contact` is bisected between that (damping only removes energy) and the static
+        pull-in force (:attr:`static_pull_in_force_n`: no equilibrium left), to
+        ``relative_tolerance``.
         """
-        k, c, d0 = self.stiffness_n_per_m, self.pull_coefficient, self.rest_gap_m
-        s_star = (2.0 * c / k) ** (1.0 / 3.0) if c else 0.0
-        static = k * (d0 - s_star) - (c / (s_star * s_star) if c else 0.0)
-        static = min(static, k * self.stop_m) if c else k * self.stop_m
-        high = static
+        high = self.static_pull_in_force_n
 
         def margin(force: float) -> float:
             barrier = self.barrier_m(force)
@@ -338,17 +408,18 @@ class NonlinearAxis:
         """Where the undamped motion from ``(x, v)`` turns, both sides of the well [m].
 
         The roots of ``U(x) = E`` around the well; with damping the energy only falls, so
-        they bound the damped motion too (constant force). None when the motion passes the
-        barrier (pull-in) or there is no well.
+        they bound the damped motion too (constant force). None when the motion passes a
+        barrier (pull-in) or there is no well. On a side without an electrode ``U`` grows at
+        least as ``k x^2 / 2``, and the root is bracketed by doubling.
         """
-        barrier = self.barrier_m(force_n)
+        barriers = self._barriers(force_n)
         well = self.well_m(force_n)
         energy = self.energy_j(x_m, v_m_per_s, force_n)
         if (
-            barrier is None
+            barriers is None
             or well is None
-            or x_m >= barrier
-            or energy >= self.potential_j(barrier, force_n)
+            or not self._inside(x_m, barriers)
+            or energy >= self._top_j(force_n, barriers)
         ):
             return None
 
@@ -357,20 +428,29 @@ class NonlinearAxis:
 
         if level(well) >= 0.0:  # at rest in the well
             return well, well
-        right = float(brentq(level, well, barrier, xtol=1e-18, rtol=1e-15))
-        reach = math.sqrt(
-            2.0 * (energy - self.potential_j(well, force_n)) / self.stiffness_n_per_m
-        )
-        low = well - 2.0 * reach - 1e-15
-        while level(low) < 0.0:  # U grows at least as k x^2 / 2 away from the electrode
-            low = well - 2.0 * (well - low)
+        edges = dict(zip(self.electrode_sides, barriers, strict=True))
+        right = float(brentq(level, well, edges[1], xtol=1e-18, rtol=1e-15))
+        low = edges.get(-1)
+        if low is None:
+            reach = math.sqrt(
+                2.0 * (energy - self.potential_j(well, force_n)) / self.stiffness_n_per_m
+            )
+            low = well - 2.0 * reach - 1e-15
+            while level(low) < 0.0:  # U grows at least as k x^2 / 2 away from the electrode
+                low = well - 2.0 * (well - low)
         left = float(brentq(level, low, well, xtol=1e-18, rtol=1e-15))
         return left, right
 
 
 @dataclass(frozen=True)
 class NonlinearContact:
-    """The nonlinear motion reaches the electrode stop ``offset_s`` [s] after the start."""
+    """The nonlinear motion reaches an electrode stop ``offset_s`` [s] after the start.
+
+    ``impact_speed_m_per_s``: toward the stop [m/s]; ``side``: +1 (x > 0, electrode 1) or -1
+    (the second electrode of two plates), as in
+    :class:`~mems_accel.motion.trajectory.ContactEvent`.
+    """
 
     offset_s: float
     impact_speed_m_per_s: float
+    side: int = 1

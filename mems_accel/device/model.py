@@ -149,8 +149,12 @@ class AxisModel:
 
     @cached_property
     def nonlinear(self) -> electrostatics.NonlinearAxis:
-        """This axis with the full electrostatic force, where dynamic pull-in is decided."""
-        return electrostatics.NonlinearAxis(
+        """This axis with the full electrostatic force, where dynamic pull-in is decided.
+
+        Two plates: :class:`.differential.NonlinearPair` (a barrier toward each electrode).
+        """
+        kind = differential.NonlinearPair if self.differential else electrostatics.NonlinearAxis
+        return kind(
             stiffness_n_per_m=self.stiffness_n_per_m,
             mass_kg=self.proof_mass_kg,
             damping_n_s_per_m=self.damping_n_s_per_m,
@@ -166,11 +170,12 @@ class AxisModel:
 
         Dynamic pull-in on the nonlinear axis (:meth:`.NonlinearAxis.pull_in_step_force_n`),
         net of the bias; None without a sense voltage (the linear model's contact applies)
-        or when already pulled in.
+        or when already pulled in. Two plates: toward electrode 1 from the centre; toward
+        electrode 2 it is the same force, negated (the pair is symmetric).
         """
         point = self.operating_point
-        if point.pulled_in or not self.sense_voltage_v or self.differential:
-            return None  # two plates: the static pull-in of the pair only (design)
+        if point.pulled_in or not self.sense_voltage_v:
+            return None
         return self.nonlinear.pull_in_step_force_n(point.displacement_m)
 
     def linearization_bound(
@@ -214,17 +219,22 @@ class AxisModel:
     @property
     def stops(self) -> Stops:
         """The end stops: travel ``d0 - contact_gap``, restitution, sticking speed, whether
-        the sense voltage holds a mass that reached the electrode (:attr:`electrode_holds`),
-        and with a sense voltage the dynamic pull-in check (:class:`ElectrodePull`)."""
+        the sense voltage holds a mass that reached an electrode (:attr:`electrode_holds`;
+        two plates: on either stop), and with a sense voltage the dynamic pull-in check
+        (:class:`ElectrodePull`; two plates: toward either electrode).
+
+        The open loop's: force feedback keeps its own stop handling
+        (:mod:`mems_accel.sensor.loop`).
+        """
         point = self.operating_point
-        # the dynamic pull-in check is the single plate's; two plates have none (not modelled)
-        biased = bool(self.sense_voltage_v) and not point.pulled_in and not self.differential
+        biased = bool(self.sense_voltage_v) and not point.pulled_in
         return Stops(
             self.stop_m,
             self.contact_restitution,
             self.contact_sticking_speed_m_per_s,
             latch=self.electrode_holds,
             barrier=ElectrodePull(self.nonlinear, point.bias_force_n) if biased else None,
+            opposite_electrode=self.differential,
         )
 
     @property
@@ -305,12 +315,18 @@ class ElectrodePull:
 
     def landing(
         self, x_m: float, v_m_per_s: float, force_n: float, *, duration_s: float
-    ) -> tuple[float, float] | None:
-        """``(offset_s, impact_speed)`` of the nonlinear landing on the electrode, or None."""
+    ) -> tuple[float, float, int] | None:
+        """``(offset_s, impact_speed, side)`` of the nonlinear landing on an electrode, or None.
+
+        Two plates (:class:`.differential.NonlinearPair`): side +1 or -1, whichever stop the
+        nonlinear mass reaches first.
+        """
         found = self.axis.contact(
             x_m, v_m_per_s, force_n - self.bias_force_n, duration_s=duration_s
         )
-        return None if found is None else (found.offset_s, found.impact_speed_m_per_s)
+        if found is None:
+            return None
+        return found.offset_s, found.impact_speed_m_per_s, found.side
 
 
 def build_axes(params: SensorParams) -> dict[str, AxisModel]:

@@ -55,13 +55,14 @@ class ElectrodeBarrier(Protocol):
 
     The device layer implements it (:class:`mems_accel.device.model.ElectrodePull`); the
     walker asks it once per piece of the motion whether the real (nonlinear) mass would land
-    on the electrode before the linear one does.
+    on an electrode before the linear one does, and on which: +1 (x > 0) or, with two
+    plates, -1.
     """
 
     def landing(
         self, x_m: float, v_m_per_s: float, force_n: float, *, duration_s: float
-    ) -> tuple[float, float] | None:
-        """``(offset_s, impact_speed)`` of a landing on the electrode, or None.
+    ) -> tuple[float, float, int] | None:
+        """``(offset_s, impact_speed, side)`` of a landing on an electrode, or None.
 
         From ``(x, v)`` under the linear model's input ``force_n`` [N] held for
         ``duration_s`` [s] (inf: until further notice).
@@ -74,9 +75,11 @@ class Stops:
 
     ``latch``: the sense voltage's pull on the electrode stop (at the contact gap) exceeds the
     spring there, so a mass that reaches the electrode (x > 0) stays on it, without a bounce.
-    ``barrier``: with a sense voltage, where the nonlinear pull lands the mass on the
-    electrode before the linear motion reaches it (dynamic pull-in), asked at the start of
-    every free piece of the motion from its state and input.
+    ``opposite_electrode``: the stop at ``-travel`` is an electrode too (two plates, both
+    biased), which the latch holds as well. ``barrier``: with a sense voltage, where the
+    nonlinear pull lands the mass on an electrode before the linear motion reaches it
+    (dynamic pull-in), asked at the start of every free piece of the motion from its state
+    and input.
     """
 
     travel_m: float
@@ -84,6 +87,11 @@ class Stops:
     sticking_speed_m_per_s: float = 1.0e-3
     latch: bool = False
     barrier: ElectrodeBarrier | None = None
+    opposite_electrode: bool = False
+
+    def holds(self, side: int) -> bool:
+        """Whether the sense voltage keeps a mass that reached the stop on ``side`` there."""
+        return self.latch and (side > 0 or self.opposite_electrode)
 
     @classmethod
     def of(cls, stops: Stops | float) -> Stops:
@@ -558,9 +566,9 @@ class AxisTrajectory:
         self.gap_m = stops.travel_m
         self.restitution = stops.restitution
         self.sticking_speed_m_per_s = stops.sticking_speed_m_per_s
-        self._latch = stops.latch
+        self._holds = stops.holds
         self._barrier = stops.barrier
-        self._landing: tuple[float, float] | None = None  # the current piece's pull-in
+        self._landing: tuple[float, float, int] | None = None  # the current piece's pull-in
         self._segments = segments.from_time(start_ns)
         self._next = 1  # index of the next breakpoint in self._segments
         self.contacts: list[ContactEvent] = []
@@ -595,8 +603,8 @@ class AxisTrajectory:
         if self._record:
             self.pieces.append(piece)
 
-    def _pull_in(self, piece: Piece) -> tuple[float, float] | None:
-        """Where the nonlinear pull lands the free piece on the electrode (tau, speed)."""
+    def _pull_in(self, piece: Piece) -> tuple[float, float, int] | None:
+        """Where the nonlinear pull lands the free piece on an electrode (tau, speed, side)."""
         assert self._barrier is not None
         if piece.state.stop:
             return None
@@ -654,9 +662,11 @@ class AxisTrajectory:
                 and landing[0] <= tau_end
                 and (hit is None or landing[0] < hit[0])
             ):
-                tau, speed = landing  # dynamic pull-in: the nonlinear pull got there first
-                event = ContactEvent(piece.base_ns, piece.offset_s + tau, 1, speed, pull_in=True)
-                self._land(tau, 1, event)
+                tau, speed, side = landing  # dynamic pull-in: the nonlinear pull got there first
+                event = ContactEvent(
+                    piece.base_ns, piece.offset_s + tau, side, speed, pull_in=True
+                )
+                self._land(tau, side, event)
                 continue
             if hit is None:
                 self._scanned_s = max(self._scanned_s, tau_end)
@@ -669,8 +679,8 @@ class AxisTrajectory:
         """The mass reaches a stop at ``tau``: held, bounced or resting there."""
         self.contacts.append(event)
         rebound = self.restitution * event.impact_speed_m_per_s
-        if side > 0 and self._latch:  # held on the electrode by the sense voltage
-            self._continue_at(tau, AxisState(self.gap_m, 0.0, 1))
+        if self._holds(side):  # held on the electrode by the sense voltage
+            self._continue_at(tau, AxisState(side * self.gap_m, 0.0, side))
         elif rebound > self.sticking_speed_m_per_s:  # a bounce: leaves the stop at once
             self._continue_at(tau, AxisState(side * self.gap_m, -side * rebound, 0))
         else:
@@ -678,7 +688,7 @@ class AxisTrajectory:
 
     def _release_tau(self, piece: Piece, side: int) -> float | None:
         """When the force stops pushing into the stop (tau, or None: never)."""
-        if side > 0 and self._latch:
+        if self._holds(side):
             return None
         hold = self.osc.stiffness_n_per_m * self.gap_m  # spring force at the stop
         push = side * piece.force_n - hold

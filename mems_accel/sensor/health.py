@@ -150,7 +150,7 @@ def _model(
     held = [
         name
         for (name, axis), side in zip(axes.items(), at_stop, strict=True)
-        if side > 0 and axis.electrode_holds and name not in pulled_in
+        if side and axis.stops.holds(side) and name not in pulled_in
     ]
     for name, axis in axes.items():
         values[f'{name}.pull_in_voltage_v'] = f'{axis.operating_point.pull_in_voltage_v:.6g}'
