@@ -233,3 +233,44 @@ def test_the_simulation_lands_the_mass_on_the_electrode(damping: float) -> None:
         # The linear model on its own stays clear of the stop: this is the nonlinear pull.
         assert abs(force) / axis.effective_stiffness_n_per_m * 2 < 0.7 * STOP
         assert_live_pull_in(sensor, force, stamps, run.displacement_m[:, 0])
+
+
+@pytest.mark.parametrize('topology', ['single', 'differential'])
+def test_the_cheap_fence_never_contradicts_the_barriers(topology: str) -> None:
+    # contact() first tries a fence (U above the energy between the mass and each stop):
+    # wherever it proves the mass trapped, the exact criterion (short of every barrier, the
+    # energy below the lowest top) agrees; and it proves every small command near the
+    # operating point (its purpose: the live walker asks at every command).
+    rng = np.random.default_rng(5)
+    for ratio in (0.2, 0.5, 0.8):  # of the topology's own pull-in voltage
+        own = Sensor.from_values({'sense_topology': topology}).axes['x']
+        voltage = ratio * own.operating_point.pull_in_voltage_v
+        values = {'sense_topology': topology, 'sense_voltage_v': voltage}
+        axis = Sensor.from_values({**values, 'damping_n_s_per_m': 1e-7}).axes['x']
+        pair = axis.nonlinear
+        assert axis.pull_in_step_force_n is not None
+        x_op = axis.operating_point.displacement_m
+        for scale in (1.0, 0.1):
+            for _ in range(300):
+                force = rng.uniform(-1.5, 1.5) * scale * axis.pull_in_step_force_n
+                x = x_op + rng.uniform(-0.8, 0.8) * scale * (STOP - abs(x_op))
+                v = rng.normal(0.0, 0.3) * scale * STOP * math.sqrt(K / M)
+                energy = pair.energy_j(x, v, force)
+                barriers = pair._barriers(force)
+                exact = (
+                    barriers is not None
+                    and pair._inside(x, barriers)
+                    and energy < pair._top_j(force, barriers)
+                )
+                fenced = pair._fenced(x, energy, force)
+                assert exact or not fenced, (ratio, force, x, v)
+                if scale < 1.0:
+                    assert fenced, (ratio, force, x, v)
+
+
+def test_restoring_slope_of_the_pair_is_the_derivative() -> None:
+    pair = _axis(0.5, 0.0).nonlinear
+    for xi in (-0.9, -0.3, 0.0, 0.4, 0.95):
+        x, h = xi * D0, 1e-6 * D0
+        numeric = (pair.restoring_n(x + h) - pair.restoring_n(x - h)) / (2 * h)
+        assert pair.restoring_slope_n_per_m(x) == pytest.approx(numeric, rel=1e-7)

@@ -183,6 +183,13 @@ class NonlinearPair(NonlinearAxis):
         span = (d0 - x_m) * (d0 + x_m)
         return x_m * (self.stiffness_n_per_m - 4.0 * self.pull_coefficient * d0 / (span * span))
 
+    def restoring_slope_n_per_m(self, x_m: float) -> float:
+        """``R'(x) = k - 4 c d0 (d0^2 + 3 x^2) / (d0^2 - x^2)^3`` [N/m]."""
+        d0 = self.rest_gap_m
+        span = (d0 - x_m) * (d0 + x_m)
+        pull = 4.0 * self.pull_coefficient * d0 * (d0 * d0 + 3.0 * x_m * x_m)
+        return self.stiffness_n_per_m - pull / (span * span * span)
+
     def potential_j(self, x_m: float, force_n: float) -> float:
         """``U(x) = k x^2 / 2 - F x - 2 c x^2 / (d0 (d0^2 - x^2))`` [J]."""
         d0 = self.rest_gap_m

@@ -21,6 +21,7 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -182,6 +183,16 @@ class NonlinearAxis:
         gap = max(self.rest_gap_m - x_m, self.gap_floor_m)
         return self.pull_coefficient / (gap * gap)
 
+    def restoring_n(self, x_m: float) -> float:
+        """``R(x) = k x - c / (d0 - x)^2`` [N] (``U' = R - F``), for ``x < d0``."""
+        gap = self.rest_gap_m - x_m
+        return self.stiffness_n_per_m * x_m - self.pull_coefficient / (gap * gap)
+
+    def restoring_slope_n_per_m(self, x_m: float) -> float:
+        """``R'(x) = k - 2 c / (d0 - x)^3`` [N/m]."""
+        gap = self.rest_gap_m - x_m
+        return self.stiffness_n_per_m - 2.0 * self.pull_coefficient / (gap * gap * gap)
+
     def potential_j(self, x_m: float, force_n: float) -> float:
         """``U(x) = k x^2 / 2 - F x - c / (d0 - x)`` [J] (a constant dropped)."""
         k, c = self.stiffness_n_per_m, self.pull_coefficient
@@ -224,6 +235,36 @@ class NonlinearAxis:
             return k * self.stop_m
         s_star = float((2.0 * c / k) ** (1.0 / 3.0))
         return min(k * (d0 - s_star) - c / (s_star * s_star), k * self.stop_m)
+
+    @cached_property
+    def _unforced_barriers(self) -> tuple[float | None, ...]:
+        """:meth:`barrier_m` without a command force, per electrode side (for the fences)."""
+        return tuple(self.barrier_m(0.0, side) for side in self.electrode_sides)
+
+    def _fenced(self, x_m: float, energy_j: float, force_n: float) -> bool:
+        """A cheap proof that the mass cannot reach any electrode under a constant force.
+
+        To reach the stop on a side the mass passes every point between, where its energy
+        (which damping only lowers) must be at least ``U``; so one point per side, between
+        the mass and the stop, with ``U`` above the energy is enough. The point tried is
+        one Newton step of ``R(x) = F`` from the unforced barrier (the stop when that is
+        clipped there): near the barrier top, where ``U`` is stationary. False only means
+        "not proven": :meth:`contact` then finds the barriers themselves. Never True where
+        the exact decision is a contact (``U`` at any such point is at most the barrier's).
+        """
+        stop = self.stop_m
+        for side, unforced in zip(self.electrode_sides, self._unforced_barriers, strict=True):
+            if unforced is None:
+                return False
+            fence = unforced
+            if side * unforced < stop:
+                slope = self.restoring_slope_n_per_m(unforced)
+                fence = unforced + (force_n - self.restoring_n(unforced)) / slope
+            if not (side * x_m < side * fence <= stop):
+                return False
+            if self.potential_j(fence, force_n) <= energy_j:
+                return False
+        return True
 
     def _barriers(self, force_n: float) -> tuple[float, ...] | None:
         """:meth:`barrier_m` of every electrode side, in :attr:`electrode_sides` order.
@@ -276,6 +317,10 @@ class NonlinearAxis:
                 # the linear model's business, or it would land again at once.
                 speed = side * v_m_per_s
                 return NonlinearContact(0.0, speed, side) if speed > 0.0 else None
+        if slope_n_per_s == 0.0 and self._fenced(
+            x_m, self.energy_j(x_m, v_m_per_s, force_n), force_n
+        ):
+            return None  # the common case, without a root search
         barriers = self._barriers(force_n)
         if (
             slope_n_per_s == 0.0
