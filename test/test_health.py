@@ -150,6 +150,11 @@ def test_pull_in_and_a_held_mass_are_errors() -> None:
     )
     # The opposite stop (-1) holds nothing: only a warning.
     assert model(SOFTENED, at_stop=(0, 0, -1)).level == WARN
+    # Two plates: the opposite stop is the second electrode, biased too, and holds.
+    pair = Sensor(SensorParams(sense_voltage_v=0.1, sense_topology='differential')).axes
+    both = model(pair, sense_voltage_v=0.1, at_stop=(0, -1, 1))
+    assert both.level == ERROR
+    assert both.message.startswith('y,z held on the electrode')
 
 
 def test_a_fresh_dynamic_pull_in_is_an_error_an_old_one_is_not() -> None:

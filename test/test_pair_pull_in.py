@@ -274,3 +274,37 @@ def test_restoring_slope_of_the_pair_is_the_derivative() -> None:
         x, h = xi * D0, 1e-6 * D0
         numeric = (pair.restoring_n(x + h) - pair.restoring_n(x - h)) / (2 * h)
         assert pair.restoring_slope_n_per_m(x) == pytest.approx(numeric, rel=1e-7)
+
+
+@pytest.mark.parametrize('ratio', [0.2, 0.5, 0.8])
+def test_linearization_bound_holds_over_the_nonlinear_motion(ratio: float) -> None:
+    # Just below the pull-in step the two-plate motion goes far: the bound, the exact
+    # residual at the undamped turning points of the two-plate energy, covers every point it
+    # visits, and undamped it is reached; past the boundary, toward either electrode, inf.
+    for damping in (0.0, 1e-7):
+        axis = _axis(ratio, damping)
+        assert axis.pull_in_step_force_n is not None
+        for sign in (1, -1):
+            force = sign * 0.98 * axis.pull_in_step_force_n
+            reached, solution = _reference(ratio, damping, force)
+            assert not reached
+            path = solution.sol(np.linspace(0.0, 200 * PERIOD_S, 100_001))[0]  # type: ignore[attr-defined]
+            worst = max(axis.linearization_error(float(x)) for x in (path.max(), path.min()))
+            bound = axis.linearization_bound(0.0, 0.0, force)
+            assert worst <= bound * (1 + 1e-9)
+            if damping == 0.0:
+                assert worst == pytest.approx(bound, rel=1e-3)
+            beyond = sign * 1.02 * axis.pull_in_step_force_n
+            assert axis.linearization_bound(0.0, 0.0, beyond) == math.inf
+    # a kick toward electrode 2 under a push toward electrode 1, below both barriers: the
+    # turning points are where the energy is all potential, one on each side
+    axis = _axis(ratio, 0.0)
+    pair = axis.nonlinear
+    assert axis.pull_in_step_force_n is not None
+    force = 0.3 * axis.pull_in_step_force_n
+    top = min(pair.potential_j(pair.barrier_m(force, side) or 0.0, force) for side in (1, -1))
+    v0 = -0.5 * math.sqrt(2 * (top - pair.potential_j(0.0, force)) / M)
+    turns = pair.turning_points_m(0.0, v0, force)
+    assert turns is not None and turns[0] < 0.0 < turns[1]
+    for x in turns:
+        assert pair.potential_j(x, force) == pytest.approx(pair.energy_j(0.0, v0, force), rel=1e-9)

@@ -408,6 +408,14 @@ def modelling_notes(params: SensorParams) -> list[str]:
             'damped: the nonlinear equation integrated); "pull-in step" is the smallest such '
             'step, below the linear "step that reaches the electrode"'
         )
+    if params.sense_voltage_v and params.sense_topology == 'differential':
+        notes.append(
+            'dynamic pull-in of the pair (open loop): the two-plate potential has a barrier '
+            'toward each electrode; a step from the centre lands the mass on the electrode it '
+            'pushes toward once the nonlinear energy reaches that barrier (an oscillation can '
+            'cross the other one); "pull-in step" is the smallest such step, below the static '
+            'pull-in of the pair; both electrodes hold a mass above the hold voltage'
+        )
     return notes
 
 

@@ -187,18 +187,13 @@ class AxisModel:
         points of its undamped energy (:meth:`.NonlinearAxis.turning_points_m`; damping only
         narrows them), and the residual grows with the distance from ``x_op`` on each side:
         the bound is the residual at the worse turning point. inf when the motion would pass
-        the barrier (pull-in); 0 without a sense voltage or when pulled in.
+        the barrier (pull-in); 0 without a sense voltage or when pulled in. Two plates: the
+        turning points of the two-plate energy (:class:`.differential.NonlinearPair`), inf
+        past either barrier.
         """
         point = self.operating_point
         if point.pulled_in or not point.stiffness_n_per_m:
             return 0.0
-        if self.differential:  # an estimate: the linear motion's turning points
-            osc = self.oscillator
-            centre = force_n / osc.stiffness_n_per_m
-            amplitude = math.hypot(
-                displacement_m - centre, velocity_m_per_s / osc.natural_frequency_rad_per_s
-            )
-            return self.linearization_error(abs(centre) + amplitude)
         turns = self.nonlinear.turning_points_m(displacement_m, velocity_m_per_s, force_n)
         if turns is None:
             return math.inf
