@@ -33,6 +33,9 @@ falls and the right rises); the static acceleration that pulls it in is then
 Readout: ``C1 = eps0 A / (d0 - x)``, ``C2 = eps0 A / (d0 + x)`` give exactly
 ``(C1 - C2) / (C1 + C2) = x / d0``, linear in x, and ``1 / C1 + 1 / C2 = 2 d0 / (eps0 A)``
 (each plate follows from the other).
+
+Dynamic pull-in (a transient over the barrier toward either electrode, below the static
+fold): :class:`NonlinearPair`, the two-plate force in the single plate's decision code.
 """
 
 from __future__ import annotations
