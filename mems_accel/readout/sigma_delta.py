@@ -616,7 +616,9 @@ class ForceFeedback:
     ``eps0 A / (d0 -+ x)`` and the decimated reading; chunks in time order continue the loop.
     ``readout``: its output-referred terms
     (:meth:`~mems_accel.readout.chain.Readout.output_terms`: biases, drift) act on the
-    decimated reading, as in the live node; None: the loop's reading alone.
+    decimated reading; None: the loop's reading alone. ``biased`` and ``resume`` (per axis) as
+    for :class:`AxisLoop`: the live node runs this very object, one stamp at a time
+    (:mod:`mems_accel.sensor.loop`).
     """
 
     def __init__(
@@ -628,6 +630,8 @@ class ForceFeedback:
         start_ns: int,
         output_rate_hz: float,
         readout: Readout | None = None,
+        biased: bool = False,
+        resume: dict[str, LoopCheckpoint] | None = None,
     ) -> None:
         self.readout = readout
         self.settings = settings
@@ -639,9 +643,15 @@ class ForceFeedback:
                 start_ns=start_ns,
                 output_rate_hz=output_rate_hz,
                 axis_index=i,
+                biased=biased,
+                resume=None if resume is None else resume[axis],
             )
             for i, axis in enumerate(AXES)
         }
+
+    def checkpoint(self) -> dict[str, LoopCheckpoint]:
+        """Every axis's :meth:`AxisLoop.checkpoint` (the same edge)."""
+        return {axis: loop.checkpoint() for axis, loop in self.loops.items()}
 
     @property
     def overloads(self) -> dict[str, int]:

@@ -402,24 +402,27 @@ class LiveSensor:
         )
 
     def _sample_loop(self, loop: LiveLoop, t_ns: int) -> Sample:
-        """The loop's sample at ``t_ns``, with the output-referred error terms."""
+        """The loop's sample at ``t_ns`` (:meth:`LiveLoop.sample`) as the node publishes it."""
         out = loop.sample(t_ns)
         self._at_stop = out.at_stop
         self.counters.contacts = loop.contacts
-        stamps = np.array([t_ns], dtype=np.int64)
-        a0, a1, a2 = self.readout.output_terms(stamps, np.array([out.reading_mps2]))[0].tolist()
-        c0, c1, c2 = (
-            self.axes[axis].capacitance_f(x)
-            for axis, x in zip(AXES, out.displacement_m, strict=True)
-        )
+        readings = out.readings
+        x0, x1, x2 = readings.displacement_m[0].tolist()
+        c0, c1, c2 = readings.capacitance_f[0].tolist()
+        a0, a1, a2 = readings.acceleration_mps2[0].tolist()
+        opposite = readings.opposite_capacitance_f
+        plate2 = None
+        if opposite is not None:
+            o0, o1, o2 = opposite[0].tolist()
+            plate2 = (o0, o1, o2)
         return Sample(
             t_ns,
-            out.displacement_m,
+            (x0, x1, x2),
             out.velocity_m_per_s,
             (c0, c1, c2),
             (a0, a1, a2),
             out.at_stop,
-            opposite_capacitance_f=self.readout.opposite_sample(out.displacement_m),
+            opposite_capacitance_f=plate2,
         )
 
     # -- internals --------------------------------------------------------------------------
@@ -499,6 +502,7 @@ class LiveSensor:
                 segments,
                 origin_ns=self._anchor_ns,
                 output_rate_hz=self.readout.rate_hz,
+                readout=self.readout,
             )
             return
         if not self._input.finite(self.axes):

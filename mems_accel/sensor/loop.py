@@ -18,6 +18,7 @@ cost of a late command stay bounded by the latency window.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,19 +26,21 @@ import numpy as np
 from ..constants import AXES
 from ..device.model import AxisModel
 from ..motion.inputs import InputSegments
-from ..readout.sigma_delta import AxisLoop, LoopCheckpoint, LoopSettings
+from ..readout.chain import Readings, Readout
+from ..readout.sigma_delta import ForceFeedback, LoopCheckpoint, LoopSettings
 
 Triple = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class LoopSample:
-    """The loop at one output stamp, per axis (x, y, z): the motion at the last loop edge
-    at or before it and the decimated reading (before the output-referred error terms)."""
+    """The loop at one output stamp: :meth:`ForceFeedback.block
+    <mems_accel.readout.sigma_delta.ForceFeedback.block>` of that one stamp (the motion at
+    the last loop edge at or before it, the plates, the reading with its output-referred
+    terms), and the stop each axis is on (-1, 0, +1)."""
 
-    displacement_m: Triple
+    readings: Readings
     velocity_m_per_s: Triple
-    reading_mps2: Triple
     at_stop: tuple[int, int, int]
 
 
@@ -56,6 +59,8 @@ class LiveLoop:
         The first loop edge; edges are at ``origin_ns + n h``.
     output_rate_hz
         The output rate, which sets the decimation ratio.
+    readout
+        Its output-referred terms act on the readings, as offline.
     """
 
     def __init__(
@@ -66,42 +71,41 @@ class LiveLoop:
         *,
         origin_ns: int,
         output_rate_hz: float,
+        readout: Readout,
     ) -> None:
         self.settings = settings
         self.origin_ns = origin_ns
         self.output_rate_hz = output_rate_hz
+        self.readout = readout
         #: Outputs on the end code (overloads), per axis, since the start.
         self.overloads = dict.fromkeys(AXES, 0)
         #: Checkpoint instants [int ns] and the checkpoints there (None: at rest at the origin).
         self._times: list[int] = [origin_ns]
         self._checkpoints: list[dict[str, LoopCheckpoint] | None] = [None]
         self._last: tuple[int, LoopSample] | None = None
-        self._loops = self._start(axes, segments, None)
+        self._feedback = self._start(axes, segments, None)
 
     @property
     def contacts(self) -> int:
-        """Loop edges with a proof mass on a stop, over the loop as it stands."""
-        return sum(loop.contacts for loop in self._loops.values())
+        """Arrivals of a proof mass on a stop, over the loop as it stands."""
+        return sum(self._feedback.contacts.values())
 
     def _start(
         self,
         axes: dict[str, AxisModel],
         segments: dict[str, InputSegments],
         resume: dict[str, LoopCheckpoint] | None,
-    ) -> dict[str, AxisLoop]:
-        return {
-            axis: AxisLoop(
-                axes[axis],
-                segments[axis],
-                self.settings,
-                start_ns=self.origin_ns,
-                output_rate_hz=self.output_rate_hz,
-                axis_index=i,
-                biased=True,
-                resume=None if resume is None else resume[axis],
-            )
-            for i, axis in enumerate(AXES)
-        }
+    ) -> ForceFeedback:
+        return ForceFeedback(
+            axes,
+            self.settings,
+            segments,
+            start_ns=self.origin_ns,
+            output_rate_hz=self.output_rate_hz,
+            readout=self.readout,
+            biased=True,
+            resume=resume,
+        )
 
     def sample(self, t_ns: int) -> LoopSample:
         """The loop at ``t_ns`` (non-decreasing from call to call), then a checkpoint.
@@ -112,25 +116,19 @@ class LiveLoop:
         edge = (t_ns - self.origin_ns) // self.settings.period_ns
         if self._last is not None and edge <= self._last[0]:
             return self._last[1]
-        stamps = np.array([t_ns], dtype=np.int64)
-        x, v, a, stops = [], [], [], []
-        for axis, loop in self._loops.items():
-            before = loop.overloads
-            xs, vs, values = loop.advance(stamps)
-            self.overloads[axis] += loop.overloads - before
-            position = float(xs[0])
-            x.append(position)
-            v.append(float(vs[0]))
-            a.append(float(values[0]))
-            stops.append(int(np.sign(position)) if abs(position) >= loop.model.stop_m else 0)
-        sample = LoopSample(
-            (x[0], x[1], x[2]),
-            (v[0], v[1], v[2]),
-            (a[0], a[1], a[2]),
-            (stops[0], stops[1], stops[2]),
-        )
+        before = self._feedback.overloads
+        readings, v = self._feedback.block(np.array([t_ns], dtype=np.int64))
+        for axis, count in self._feedback.overloads.items():
+            self.overloads[axis] += count - before[axis]
+        x = readings.displacement_m[0].tolist()
+        stops = [
+            int(math.copysign(1.0, position)) if abs(position) >= loop.model.stop_m else 0
+            for position, loop in zip(x, self._feedback.loops.values(), strict=True)
+        ]
+        v0, v1, v2 = v[0].tolist()
+        sample = LoopSample(readings, (v0, v1, v2), (stops[0], stops[1], stops[2]))
         self._last = (edge, sample)
-        checkpoints = {axis: loop.checkpoint() for axis, loop in self._loops.items()}
+        checkpoints = self._feedback.checkpoint()
         self._times.append(checkpoints[AXES[0]].time_ns)
         self._checkpoints.append(checkpoints)
         return sample
@@ -144,15 +142,15 @@ class LiveLoop:
         way the loops then run on ``segments`` itself, whose breakpoints (and so rounding)
         are those ``replay`` sees.
         """
-        axis = next(iter(self._loops.values()))
-        if changed_ns is not None and changed_ns < axis.next_edge_ns:
+        loops = self._feedback.loops
+        if changed_ns is not None and changed_ns < loops[AXES[0]].next_edge_ns:
             self.restart(self._models(), segments, from_ns=changed_ns)
             return
-        for name, loop in self._loops.items():
+        for name, loop in loops.items():
             loop.segments = segments[name]
 
     def _models(self) -> dict[str, AxisModel]:
-        return {name: loop.model for name, loop in self._loops.items()}
+        return {name: loop.model for name, loop in self._feedback.loops.items()}
 
     def restart(
         self, axes: dict[str, AxisModel], segments: dict[str, InputSegments], *, from_ns: int
@@ -161,7 +159,7 @@ class LiveLoop:
         checkpoint at or before it, under ``segments`` and ``axes``; later ones are dropped."""
         keep = max(1, bisect.bisect_right(self._times, from_ns))
         del self._times[keep:], self._checkpoints[keep:]
-        self._loops = self._start(axes, segments, self._checkpoints[-1])
+        self._feedback = self._start(axes, segments, self._checkpoints[-1])
 
     def reconfigure(
         self,
