@@ -454,8 +454,22 @@ def test_analyze_draws_the_loop_step_against_open_loop(tmp_path) -> None:
     out = tmp_path / 'report'
     assert analyze.main([str(bag), '--out', str(out)]) == 0
     pngs = sorted(path.name for path in out.glob('*.png'))
-    assert 'ff_x_loop_step.png' in pngs
-    assert not any('front_ends' in name or 'aliasing' in name for name in pngs)
+    # the open-loop closed form, spectrum, front ends and aliasing describe no held mass
+    assert pngs == ['ff_x_loop_step.png']
+    from mems_accel.analysis.runs import LOOP_SETTLED, analyze, verdict
+
+    run = load_run(bag)
+    found = analyze(run)['x']
+    static = MODEL.proof_mass_kg * 200.0 / MODEL.stiffness_n_per_m
+    assert found['open_loop_peak_closed_form_m'] == pytest.approx(2 * static, rel=1e-12)
+    assert found['loop_held_displacement_m'] < 0.02 * 2 * static
+    assert found['loop_displacement_reduction'] > 50.0
+    assert 'max_error_vs_closed_form_m' not in found  # no open-loop comparison of the mass
+    # sinc^3 at R = 1000: the step is read fully from the third output on (1.5 ms delay)
+    assert 0.002 <= found['reading_settling_time_s'] <= 0.004
+    assert found['reading_error_settled_mps2'] <= LOOP_SETTLED * FULL
+    assert found['loop_overloads'] == 0 and found['loop_range_mps2'] == pytest.approx(FULL)
+    assert 'force feedback holds the mass' in verdict(run, analyze(run))
     figure = figures.draw_loop_step(load_run(bag), 0)
     readings, motion = figure.axes
     opened, closed = (np.asarray(line.get_ydata()) for line in motion.lines)

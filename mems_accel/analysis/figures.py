@@ -397,9 +397,11 @@ def draw_loop_step(run: Run, column: int) -> Figure:
             1e3 * (fast - start) / NS_PER_S, 1e9 * motion.displacement_m[:, column], lw=0.8
         )
     full = run.sensor.params.feedback_voltage_v
+    levels = run.sensor.params.loop_quantizer_levels
+    quantizer = '1-bit' if levels == 2 else f'{levels}-level'
     top.set_ylabel(f'Imu reading {axis} [m/s^2]')
     top.set_title(
-        f'Step: force feedback (1-bit, {run.sensor.params.loop_rate_hz:g} Hz loop, '
+        f'Step: force feedback ({quantizer}, {run.sensor.params.loop_rate_hz:g} Hz loop, '
         f'V_fb = {full:g} V) against open loop, {rate:g} Hz output',
         fontsize=10,
     )
@@ -445,6 +447,12 @@ def write_figures(runs: Sequence[Run], out: Path) -> list[Path]:
             kind = classify(first, column).kind
             if kind == 'none':
                 continue
+            if first.sensor.params.readout_mode == 'force_feedback':
+                # the loop holds the mass: the open-loop closed forms and front ends do not
+                # describe it; the step against the open loop's ringing does
+                if kind == 'step':
+                    made.append(loop_step_figure(first, column, out))
+                continue
             undamped_step = kind == 'step' and first.sensor.axes[axis].damping_n_s_per_m == 0
             for group in by_rate.values():
                 response = response_figure(group, column, out)
@@ -452,10 +460,7 @@ def write_figures(runs: Sequence[Run], out: Path) -> list[Path]:
                     made.append(response)
                 if undamped_step:
                     made.append(spectrum_figure(group, column, out))
-            if first.sensor.params.readout_mode == 'force_feedback':
-                if kind == 'step':  # the loop is the converter: no front ends to compare
-                    made.append(loop_step_figure(first, column, out))
-            elif undamped_step:
+            if undamped_step:
                 made.append(aliasing_figure(first, column, out))
                 made.append(front_end_figure(first, column, out))
     return made

@@ -442,6 +442,10 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
         **_plate_consistency(run, column),
     }
     partial: list[str] = list(run.notes)
+    if run.sensor.params.readout_mode == 'force_feedback':
+        result.update(_loop_measures(run, column, given))
+        result['partial'] = '; '.join(partial) or None
+        return result
     if given.kind in ('none', 'other', 'sine') or given.onset_ns is None:
         result['max_abs_displacement_m'] = float(np.max(np.abs(x)))
         if given.kind != 'none':
@@ -513,6 +517,56 @@ def analyze_axis(run: Run, column: int) -> dict[str, Value]:
     return result
 
 
+#: A force-feedback reading counts as settled within this fraction of the loop's range.
+LOOP_SETTLED: Final = 1e-3
+
+
+def _loop_measures(run: Run, column: int, given: AxisInput) -> dict[str, Value]:
+    """A force-feedback run: the mass the loop holds, and the reading against the command.
+
+    The open-loop closed forms do not describe the mass here (the loop holds it); they give
+    the open loop's peak for comparison, ``F/k (1 + exp(-pi zeta / sqrt(1 - zeta^2)))`` for
+    a step (``2 F / k`` undamped). The reading settles when it stays within
+    :data:`LOOP_SETTLED` of the range ``F_fb / m`` of the command; an overload is a reading
+    on the end code, ``|a| >= F_fb / m``.
+    """
+    from ..readout.sigma_delta import LoopSettings  # the loop's own numbers
+
+    model = run.sensor.axes[AXES[column]]
+    full = LoopSettings.of(run.sensor.params).range_mps2(model)
+    x = run.displacement_m[:, column]
+    reading = run.reading_mps2[:, column]
+    found: dict[str, Value] = {
+        'closed_form': 'none: force feedback holds the mass',
+        'loop_range_mps2': full,
+        'max_abs_displacement_m': float(np.max(np.abs(x))) if x.size else None,
+        'loop_overloads': int(np.count_nonzero(np.abs(reading) >= full)),
+        **_reading_error(run, column),
+    }
+    if given.kind != 'step' or given.onset_ns is None or given.level_n is None:
+        return found
+    zeta = model.oscillator.damping_ratio
+    ring = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2)) if zeta < 1.0 else 0.0
+    open_peak = abs(given.level_n) / model.stiffness_n_per_m * (1.0 + ring)
+    held = float(np.max(np.abs(x[run.stamps_ns >= given.onset_ns]), initial=0.0))
+    found['open_loop_peak_closed_form_m'] = open_peak
+    found['loop_held_displacement_m'] = held
+    found['loop_displacement_reduction'] = open_peak / held if held > 0.0 else None
+    error = _reading_errors(run, column)
+    after = run.reading_stamps_ns >= given.onset_ns
+    if error is not None and np.any(after):
+        outside = np.flatnonzero(after & (np.abs(error) > LOOP_SETTLED * full))
+        settled_at = outside[-1] + 1 if outside.size else int(np.argmax(after))
+        if settled_at < error.size:
+            found['reading_settling_time_s'] = float(
+                (run.reading_stamps_ns[settled_at] - given.onset_ns) / NS_PER_S
+            )
+            found['reading_error_settled_mps2'] = float(np.max(np.abs(error[settled_at:])))
+        else:
+            found['reading_settling_time_s'] = None  # outside the band at the end
+    return found
+
+
 def _step_measures(
     t: FloatArray,
     x: FloatArray,
@@ -579,14 +633,21 @@ def _ramp_measures(
     }
 
 
-def _reading_error(run: Run, column: int) -> dict[str, Value]:
-    """Imu reading minus the commanded acceleration (held), at the Imu stamps."""
+def _reading_errors(run: Run, column: int) -> FloatArray | None:
+    """Imu reading minus the commanded acceleration (held) at each Imu stamp (None: none)."""
     if run.reading_stamps_ns.size == 0 or run.accel is None:
-        return {'imu_error_max_mps2': None, 'imu_error_rms_mps2': None}
+        return None
     stamps, values = run.accel
     index = np.searchsorted(stamps, run.reading_stamps_ns, side='right') - 1
     commanded = np.where(index >= 0, values[np.maximum(index, 0), column], 0.0)
-    error = run.reading_mps2[:, column] - commanded
+    return np.asarray(run.reading_mps2[:, column] - commanded, dtype=np.float64)
+
+
+def _reading_error(run: Run, column: int) -> dict[str, Value]:
+    """Imu reading minus the commanded acceleration (held), at the Imu stamps."""
+    error = _reading_errors(run, column)
+    if error is None:
+        return {'imu_error_max_mps2': None, 'imu_error_rms_mps2': None}
     return {
         'imu_error_max_mps2': float(np.max(np.abs(error))),
         'imu_error_rms_mps2': float(np.sqrt(np.mean(error**2))),
@@ -631,6 +692,8 @@ def analyze(run: Run) -> dict[str, dict[str, Value]]:
 
 def verdict(run: Run, axes: dict[str, dict[str, Value]]) -> str:
     """The finding in one sentence."""
+    if run.sensor.params.readout_mode == 'force_feedback':
+        return _loop_verdict(run, axes)
     for axis, found in axes.items():
         if found['input'] != 'step':
             continue
@@ -666,6 +729,30 @@ def verdict(run: Run, axes: dict[str, dict[str, Value]]) -> str:
                     f'oscillatory error amplitude {amplitude:.3g} m'
                 )
     return f'{run.path.name}: no step or ramp input to compare with the closed forms'
+
+
+def _loop_verdict(run: Run, axes: dict[str, dict[str, Value]]) -> str:
+    for axis, found in axes.items():
+        held, peak = (
+            found.get('loop_held_displacement_m'),
+            found.get('open_loop_peak_closed_form_m'),
+        )
+        if found['input'] != 'step' or not isinstance(held, float) or not isinstance(peak, float):
+            continue
+        settling = found.get('reading_settling_time_s')
+        reading = (
+            f'the reading settles within {LOOP_SETTLED:g} of full scale '
+            f'{1e3 * settling:.3g} ms after the step'
+            if isinstance(settling, float)
+            else 'the reading does not settle within the run'
+        )
+        overloads = found.get('loop_overloads')
+        beyond = f'; {overloads} readings overloaded' if overloads else ''
+        return (
+            f'{run.path.name}, axis {axis}: force feedback holds the mass within {held:.3g} m '
+            f'(open loop: peak {peak:.3g} m); {reading}{beyond}'
+        )
+    return f'{run.path.name}: force feedback, no step input to measure'
 
 
 def allan_of(run: Run) -> dict[str, dict[str, Any]]:
