@@ -160,6 +160,9 @@ def test_pull_in_and_a_held_mass_are_errors() -> None:
     both = model(pair, sense_voltage_v=0.1, at_stop=(0, -1, 1))
     assert both.level == ERROR
     assert both.message.startswith('y,z held on the electrode')
+    # The force-feedback loop pins and releases at its edges: on a stop is a warning there
+    looped = model(pair, sense_voltage_v=0.1, at_stop=(0, -1, 1), force_feedback=True)
+    assert (looped.level, looped.message) == (WARN, 'proof mass on a stop')
 
 
 def test_a_fresh_dynamic_pull_in_is_an_error_an_old_one_is_not() -> None:

@@ -136,6 +136,38 @@ def test_first_order_hold_live_is_the_offline_ramp() -> None:
     np.testing.assert_array_equal(x[inside], offline.displacement_m[inside])
 
 
+def test_first_order_hold_corrections_restart_the_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """foh with curved commands 0.2 and 1.8 ms apart, samples made 0.3 ms after their stamp:
+    a sample in a long gap is made on the slope extrapolated past the newest command, and
+    the next command corrects it, restarting the loop before that sample. Every sample made
+    once its next command had arrived is the offline one."""
+    from mems_accel.sensor import loop as live_loop
+
+    restarts = []
+    original = live_loop.LiveLoop.restart
+
+    def counted(self, axes, segments, *, from_ns):  # type: ignore[no-untyped-def]
+        restarts.append(from_ns)
+        return original(self, axes, segments, from_ns=from_ns)
+
+    monkeypatch.setattr(live_loop.LiveLoop, 'restart', counted)
+    curve = tuple(
+        (START + k * MS + (900_000 if k % 2 else 100_000), (0.05 * k * k, np.sin(k), -0.5 * k))
+        for k in range(0, 60)
+    )
+    sensor = Sensor.from_values({**LOOP, 'input_hold': 'foh'})
+    live = _live(sensor, hold='foh')
+    a, x = _readings(_run(live, delay_ns=0, commands=curve, lead_ns=300_000))
+    offline = _offline(curve, sensor, hold='foh')
+    stamps = np.array([c[0] for c in curve])
+    made = STAMPS + 300_000
+    following = np.searchsorted(stamps, STAMPS, side='right')  # the command after each sample
+    final = (following < stamps.size) & (stamps[np.minimum(following, stamps.size - 1)] <= made)
+    assert len(restarts) > 10 and final.sum() > 20 and not final.all()
+    np.testing.assert_array_equal(a[final], offline.acceleration_mps2[final])
+    np.testing.assert_array_equal(x[final], offline.displacement_m[final])
+
+
 def test_checkpoints_stay_within_the_window() -> None:
     """One checkpoint per sample, dropped once the anchor (now - latency) passes them."""
     live = _live(latency_ns=5 * MS)
@@ -182,3 +214,53 @@ def test_reconfigure_continues_the_loop() -> None:
     after = changed.sample(later[-1] + 20 * MS)
     bias = changed.readout.turn_on_bias_mps2[0]
     assert after.acceleration_mps2[0] == pytest.approx(100.0 + bias, abs=5.0)
+
+
+def test_reconfigure_after_a_late_command_spares_what_was_published() -> None:
+    """A late command sends the loop back to a checkpoint before the last sample; a change of
+    models right after must still act only from the edge after that sample."""
+    live = _live()
+    for t in STAMPS[:20].tolist():
+        live.sample(t)
+    last = int(STAMPS[19])
+    assert live.command('accel', last - 3 * MS, (40.0, 0.0, 0.0), now_ns=last) == 'applied'
+    damped = Sensor.from_values({**LOOP, **ERRORS, 'damping_n_s_per_m': 1e-5})
+    live.reconfigure(damped.axes, 'zoh')
+    period = LoopSettings.of(SENSOR.params).period_ns
+    assert live._loop is not None and live._loop._times == [last + period]
+    assert live._anchor_ns == last + period
+
+
+def test_a_lower_output_rate_refills_the_decimator_without_a_dip() -> None:
+    """From 1 kHz to 250 Hz the sinc^3 window grows from 3 to 12 ms: the kept bits cover a
+    quarter of it, and the first outputs are the filter over those, normalised by their taps."""
+    quiet = Sensor.from_values(LOOP)
+    live = _live(quiet)
+    live.command('accel', START, (50.0, 0.0, 0.0), now_ns=START)
+    for t in STAMPS[:30].tolist():
+        live.sample(t)
+    live.reconfigure(quiet.axes, 'zoh', rate_hz=250.0)
+    full = LoopSettings.of(quiet.params).range_mps2(quiet.axes['x'])
+    readings = [
+        live.sample(int(STAMPS[29]) + k * 4 * MS).acceleration_mps2[0] for k in (1, 2, 3, 4)
+    ]
+    assert np.abs(np.array(readings) - 50.0).max() < 5e-3 * full, readings  # was 34 on the first
+
+
+def test_contacts_count_what_was_published_and_never_go_back() -> None:
+    """Arrivals on a stop add up sample by sample; a late command that takes the mass off the
+    stop in the re-run takes nothing back. The impact speed of the latest is reported."""
+    model = SENSOR.axes['x']
+    full = LoopSettings.of(SENSOR.params).range_mps2(model)
+    pinned = 1.2 * (full + model.stiffness_n_per_m * model.stop_m / model.proof_mass_kg)
+    live = _live()
+    live.command('accel', START, (pinned, 0.0, 0.0), now_ns=START)
+    for t in STAMPS[:10].tolist():
+        live.sample(t)
+    assert live.counters.contacts == 1 and live.counters.last_impact_speed_m_per_s > 0.0
+    late = int(STAMPS[9])
+    assert live.command('accel', START, (0.0, 0.0, 0.0), now_ns=late) == 'late'
+    assert live.command('accel', late - 4 * MS, (0.0, 0.0, 0.0), now_ns=late) == 'applied'
+    for t in STAMPS[10:14].tolist():
+        live.sample(t)
+        assert live.counters.contacts >= 1

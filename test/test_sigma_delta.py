@@ -87,6 +87,8 @@ def test_cic_by_impulse_response_is_the_integrators_bit_for_bit(
            for n in (0, 1, ratio - 1, ratio * order - 2, 1500, bits.size - 1)]  # fmt: skip
     assert one == [block[n] for n in (0, 1, ratio - 1, ratio * order - 2, 1500, bits.size - 1)]
     assert sd.cic_weights(ratio, order).sum() == ratio**order
+    # a 1 MHz loop read at 10 Hz: 3e5 taps by running sums (by repeated convolution: 12 s)
+    assert sd.cic_weights(100_000, 3).sum() == 100_000**3
 
 
 def test_each_loop_period_is_an_exact_zoh_step() -> None:
@@ -115,7 +117,7 @@ def test_period_responses_by_hand_and_with_breakpoints_inside() -> None:
     osc = MODEL.oscillator
     h = SETTINGS.period_ns
     m = MODEL.proof_mass_kg
-    stamps = [0, 2 * h + 300, 3 * h, 5 * h + 1]
+    stamps = [0, 2 * h + 300, 3 * h + 500, 5 * h + 1]  # the 2.0 repeated off the grid
     values = [1.0, 2.0, 2.0, -1.0]
     segments = hold_commands(stamps, [m * value for value in values], 'zoh')
     x, v = period_responses(osc, segments, 0, h, 7)
@@ -127,6 +129,8 @@ def test_period_responses_by_hand_and_with_breakpoints_inside() -> None:
             force = m * values[max(i for i, t in enumerate(stamps) if t <= begin)]
             px, pv = propagate_scalar(osc, px, pv, force, 0.0, (end - begin) * 1e-9)
         assert (x[n], v[n]) == pytest.approx((px, pv), rel=1e-12, abs=1e-30)
+    # the repeat inside period 3 is no breakpoint: the very numbers of period 4, which has none
+    assert (x[3], v[3]) == (x[4], v[4])
     # the loop's state after the 7 periods with no feedback equals one propagate per piece
     free = sd.run_loop(osc, h, x, v, force_n=0.0, lead=0.0, integral_gain=0.0, stop_m=1.0)
     px, pv = 0.0, 0.0

@@ -401,6 +401,7 @@ def cic_density(
     ratio: int,
     order: int,
     levels: int = 2,
+    history_cut: bool = False,
 ) -> FloatArray:
     """The sinc^N (CIC) decimator's output at ``indices`` of the bit stream, as a density.
 
@@ -416,36 +417,60 @@ def cic_density(
     filter's impulse response instead, ``y[n] = sum_k h[k] b[n - k]`` over the last
     ``N (R - 1) + 1`` bits (:func:`cic_weights`): exact in int64 as well, so both give the
     same bits of output (tested), without the integrators' pass over the whole history.
+
+    ``history_cut``: ``bits`` is the end of a longer stream whose start was dropped (the live
+    loop keeps ``N R + 1`` bits; after a lower output rate its new window is longer). An output
+    whose window reaches before ``bits`` is then the filter over the bits there are,
+    normalised by their taps instead of ``R^N`` (the decimator refilling), not a density
+    pulled toward zero by bits that are missing, not zero.
     """
+    size = order * (ratio - 1) + 1
+    if indices.size * size < order * bits.size:
+        out = _impulse_sums(bits, indices, ratio=ratio, order=order)
+    else:
+        state = bits.astype(np.int64)
+        with np.errstate(over='ignore'):
+            for _ in range(order):
+                state = np.cumsum(state)
+            out = np.zeros(indices.size, dtype=np.int64)
+            for j in range(order + 1):
+                at = indices - j * ratio
+                values = np.where(at >= 0, state[np.maximum(at, 0)], 0)
+                out += (-1) ** j * math.comb(order, j) * values
+    gain = np.full(indices.size, float(ratio) ** order)
+    short = (indices >= 0) & (indices < size - 1)
+    if history_cut and np.any(short):
+        taps = np.cumsum(cic_weights(ratio, order))
+        gain[short] = taps[indices[short]]
+    return np.asarray(out / gain / (levels - 1), dtype=np.float64)
+
+
+def _impulse_sums(
+    bits: NDArray[np.signedinteger[Any]], indices: IntArray, *, ratio: int, order: int
+) -> NDArray[np.int64]:
+    """``sum_k h[k] b[n - k]`` at each index (bits before the first count as zero)."""
     weights = cic_weights(ratio, order)
-    if indices.size * weights.size < order * bits.size:
-        codes = bits.astype(np.int64)
-        sums = [
-            int(np.dot(weights[: n + 1], codes[n::-1][: weights.size])) if n >= 0 else 0
-            for n in indices.tolist()
-        ]
-        out = np.array(sums, dtype=np.int64)
-        return np.asarray(out / float(ratio) ** order / (levels - 1), dtype=np.float64)
-    state = bits.astype(np.int64)
-    with np.errstate(over='ignore'):
-        for _ in range(order):
-            state = np.cumsum(state)
-        out = np.zeros(indices.size, dtype=np.int64)
-        for j in range(order + 1):
-            at = indices - j * ratio
-            values = np.where(at >= 0, state[np.maximum(at, 0)], 0)
-            out += (-1) ** j * math.comb(order, j) * values
-    return np.asarray(out / float(ratio) ** order / (levels - 1), dtype=np.float64)
+    codes = bits.astype(np.int64)
+    sums = [
+        int(np.dot(weights[: n + 1], codes[n::-1][: weights.size])) if n >= 0 else 0
+        for n in indices.tolist()
+    ]
+    return np.array(sums, dtype=np.int64)
 
 
 @functools.lru_cache(maxsize=16)
 def cic_weights(ratio: int, order: int) -> NDArray[np.int64]:
     """The sinc^N impulse response: the boxcar of length R convolved with itself N times,
-    ``N (R - 1) + 1`` integer taps summing to ``R^N`` (read-only: shared by the cache)."""
+    ``N (R - 1) + 1`` integer taps summing to ``R^N`` (read-only: shared by the cache).
+
+    Each boxcar is a running sum, ``(h * box)[k] = H[k] - H[k - R]`` with ``H`` the cumulative
+    sum of ``h`` (held at its total past the end): ``O(N^2 R)``, a fraction of a second at
+    ``R = 10^6``.
+    """
     weights = np.ones(1, dtype=np.int64)
-    box = np.ones(ratio, dtype=np.int64)
     for _ in range(order):
-        weights = np.convolve(weights, box)
+        total = np.concatenate([np.cumsum(weights), np.full(ratio - 1, weights.sum())])
+        weights = total - np.concatenate([np.zeros(ratio, dtype=np.int64), total[:-ratio]])
     weights.flags.writeable = False
     return weights
 
@@ -540,6 +565,58 @@ class AxisLoop:
             contact_events=tuple(self.contact_events),
         )
 
+    def run_through(self, stamp_ns: int) -> None:
+        """Run the loop through the last edge at or before ``stamp_ns`` without an output
+        (the live loop catching up before it changes models); later stamps only."""
+        self._run_to((stamp_ns - self.start_ns) // self.settings.period_ns)
+
+    def _run_to(self, last: int) -> None:
+        """Simulate the edges from the next one through ``last`` (none if already past)."""
+        h = self.settings.period_ns
+        if last < self._next:
+            return
+        edges = self.start_ns + h * np.arange(self._next, last + 1, dtype=np.int64)
+        drive = period_responses(
+            self.model.oscillator, self.segments, int(edges[0]), h, edges.size
+        )
+        noise = None
+        if self._sigma:
+            noise = self._sigma * self._rng.standard_normal(edges.size)
+        run = run_loop(
+            self.model.oscillator,
+            h,
+            *drive,
+            force_n=self.force_n,
+            lead=self.settings.lead,
+            integral_gain=self.settings.integral_gain,
+            stop_m=self.model.stop_m,
+            offset_m=self.model.operating_point.displacement_m,
+            noise_force_n=noise,
+            state=self._state,
+            max_events=MAX_EVENTS - len(self.contact_events),
+            levels=self.settings.quantizer_levels,
+            full_scale_m=self.settings.quantizer_full_scale_m(self.model),
+        )
+        self._state = run.state
+        self.last_run = run
+        self.contacts += run.contacts
+        at_ns = edges[run.arrival_edges].tolist()
+        sides = run.arrival_sides.tolist()
+        speeds = run.impact_speeds_m_per_s.tolist()
+        self.contact_events += [
+            ContactEvent(t, 0.0, side, speed)
+            for t, side, speed in zip(at_ns, sides, speeds, strict=True)
+        ]
+        self.bits = np.concatenate([self.bits, run.bits])
+        if self._x.size:  # the previous run's last edge, for stamps before the first new one
+            self._x = np.concatenate([self._x[-1:], run.displacement_m])
+            self._v = np.concatenate([self._v[-1:], run.velocity_m_per_s])
+            self._edge0 = self._next - 1
+        else:
+            self._x, self._v = run.displacement_m, run.velocity_m_per_s
+            self._edge0 = self._next
+        self._next = last + 1
+
     def advance(self, stamps_ns: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Displacement [m], velocity [m/s] at the last edge at or before each stamp, and the
         reading [m/s^2] there; stamps in time order, after the previous call's."""
@@ -548,48 +625,7 @@ class AxisLoop:
         if indices.size and int(indices[0]) < self._edge0:
             raise MemsAccelError('force-feedback stamps must not go back in time')
         last = int(indices[-1]) if indices.size else self._next - 1
-        if last >= self._next:
-            edges = self.start_ns + h * np.arange(self._next, last + 1, dtype=np.int64)
-            drive = period_responses(
-                self.model.oscillator, self.segments, int(edges[0]), h, edges.size
-            )
-            noise = None
-            if self._sigma:
-                noise = self._sigma * self._rng.standard_normal(edges.size)
-            run = run_loop(
-                self.model.oscillator,
-                h,
-                *drive,
-                force_n=self.force_n,
-                lead=self.settings.lead,
-                integral_gain=self.settings.integral_gain,
-                stop_m=self.model.stop_m,
-                offset_m=self.model.operating_point.displacement_m,
-                noise_force_n=noise,
-                state=self._state,
-                max_events=MAX_EVENTS - len(self.contact_events),
-                levels=self.settings.quantizer_levels,
-                full_scale_m=self.settings.quantizer_full_scale_m(self.model),
-            )
-            self._state = run.state
-            self.last_run = run
-            self.contacts += run.contacts
-            at_ns = edges[run.arrival_edges].tolist()
-            sides = run.arrival_sides.tolist()
-            speeds = run.impact_speeds_m_per_s.tolist()
-            self.contact_events += [
-                ContactEvent(t, 0.0, side, speed)
-                for t, side, speed in zip(at_ns, sides, speeds, strict=True)
-            ]
-            self.bits = np.concatenate([self.bits, run.bits])
-            if self._x.size:  # the previous run's last edge, for stamps before the first new one
-                self._x = np.concatenate([self._x[-1:], run.displacement_m])
-                self._v = np.concatenate([self._v[-1:], run.velocity_m_per_s])
-                self._edge0 = self._next - 1
-            else:
-                self._x, self._v = run.displacement_m, run.velocity_m_per_s
-                self._edge0 = self._next
-            self._next = last + 1
+        self._run_to(last)
         local = indices - self.first_bit
         density = cic_density(
             self.bits,
@@ -597,6 +633,7 @@ class AxisLoop:
             ratio=self.ratio,
             order=self.settings.cic_order,
             levels=self.settings.quantizer_levels,
+            history_cut=self.first_bit > 0,
         )
         self.overloads += int(np.count_nonzero(np.abs(density) >= 1.0))
         here = indices - self._edge0
@@ -652,6 +689,11 @@ class ForceFeedback:
     def checkpoint(self) -> dict[str, LoopCheckpoint]:
         """Every axis's :meth:`AxisLoop.checkpoint` (the same edge)."""
         return {axis: loop.checkpoint() for axis, loop in self.loops.items()}
+
+    def run_through(self, stamp_ns: int) -> None:
+        """Every axis's :meth:`AxisLoop.run_through`."""
+        for loop in self.loops.values():
+            loop.run_through(stamp_ns)
 
     @property
     def overloads(self) -> dict[str, int]:

@@ -147,10 +147,10 @@ def _model(
             values[f'{name}.linearization_error'] = f'{error:.3g}'
     values['clipped_samples'] = str(state.clipped)
     pulled_in = [name for name, axis in axes.items() if axis.operating_point.pulled_in]
-    held = [
+    held = [  # the open loop's latch; the force-feedback loop pins and releases at its edges
         name
         for (name, axis), side in zip(axes.items(), at_stop, strict=True)
-        if side and axis.stops.holds(side) and name not in pulled_in
+        if side and axis.stops.holds(side) and name not in pulled_in and not state.force_feedback
     ]
     for name, axis in axes.items():
         values[f'{name}.pull_in_voltage_v'] = f'{axis.operating_point.pull_in_voltage_v:.6g}'

@@ -406,6 +406,8 @@ class LiveSensor:
         out = loop.sample(t_ns)
         self._at_stop = out.at_stop
         self.counters.contacts = loop.contacts
+        if loop.contacts:
+            self.counters.last_impact_speed_m_per_s = loop.last_impact_speed_m_per_s
         readings = out.readings
         x0, x1, x2 = readings.displacement_m[0].tolist()
         c0, c1, c2 = readings.capacitance_f[0].tolist()

@@ -83,12 +83,14 @@ class LiveLoop:
         self._times: list[int] = [origin_ns]
         self._checkpoints: list[dict[str, LoopCheckpoint] | None] = [None]
         self._last: tuple[int, LoopSample] | None = None
+        #: The stamp of the last sample [int ns] (None before the first).
+        self._last_ns: int | None = None
+        #: Arrivals on a stop at the edges of the published samples, since the start: each
+        #: sample adds those after the previous one, so a restart never takes one back.
+        self.contacts = 0
+        #: The impact speed of the latest arrival kept as an event [m/s].
+        self.last_impact_speed_m_per_s = 0.0
         self._feedback = self._start(axes, segments, None)
-
-    @property
-    def contacts(self) -> int:
-        """Arrivals of a proof mass on a stop, over the loop as it stands."""
-        return sum(self._feedback.contacts.values())
 
     def _start(
         self,
@@ -116,10 +118,19 @@ class LiveLoop:
         edge = (t_ns - self.origin_ns) // self.settings.period_ns
         if self._last is not None and edge <= self._last[0]:
             return self._last[1]
+        if self._last_ns is not None:  # after a restart: re-run to the published sample first
+            self._feedback.run_through(self._last_ns)
         before = self._feedback.overloads
+        arrived = self._feedback.contacts
         readings, v = self._feedback.block(np.array([t_ns], dtype=np.int64))
         for axis, count in self._feedback.overloads.items():
             self.overloads[axis] += count - before[axis]
+        for axis, count in self._feedback.contacts.items():
+            if count > arrived[axis]:
+                self.contacts += count - arrived[axis]
+                events = self._feedback.loops[axis].contact_events
+                if events:
+                    self.last_impact_speed_m_per_s = events[-1].impact_speed_m_per_s
         x = readings.displacement_m[0].tolist()
         stops = [
             int(math.copysign(1.0, position)) if abs(position) >= loop.model.stop_m else 0
@@ -128,6 +139,7 @@ class LiveLoop:
         v0, v1, v2 = v[0].tolist()
         sample = LoopSample(readings, (v0, v1, v2), (stops[0], stops[1], stops[2]))
         self._last = (edge, sample)
+        self._last_ns = t_ns
         checkpoints = self._feedback.checkpoint()
         self._times.append(checkpoints[AXES[0]].time_ns)
         self._checkpoints.append(checkpoints)
@@ -168,15 +180,24 @@ class LiveLoop:
         *,
         output_rate_hz: float,
     ) -> int:
-        """New models (and output rate) from the latest checkpoint on; returns its instant.
+        """New models (and output rate) from the edge after the last sample; returns its
+        instant, the only checkpoint kept.
 
-        Earlier checkpoints are dropped: a command stamped before the change cannot act
-        from its stamp any more. The decimator keeps its bits; with a higher ratio it refills
-        over ``N`` output periods.
+        The loops first run through the last sample (a restart may have left them before
+        it), so the new models act on no period already published. Earlier checkpoints are
+        dropped: a command stamped before the change cannot act from its stamp any more. The
+        decimator keeps its last ``N R + 1`` bits; a lower output rate (a longer window)
+        refills over ``N`` of its periods, each output normalised by the taps it has
+        (:func:`~mems_accel.readout.sigma_delta.cic_density` with ``history_cut``).
         """
+        if self._last_ns is not None:
+            self._feedback.run_through(self._last_ns)
+        resume = self._feedback.checkpoint()
         self.output_rate_hz = output_rate_hz
-        self.restart(axes, segments, from_ns=self._times[-1])
-        return self.forget(self._times[-1])
+        self._times = [resume[AXES[0]].time_ns]
+        self._checkpoints = [resume]
+        self._feedback = self._start(axes, segments, resume)
+        return self._times[0]
 
     def forget(self, before_ns: int) -> int:
         """Drop the checkpoints before the latest one at or before ``before_ns``; its instant.
