@@ -96,6 +96,10 @@ COMMAND_TYPES: Final = {
     'force_cmd': 'geometry_msgs/msg/WrenchStamped',
     'imu_truth': 'sensor_msgs/msg/Imu',
 }
+#: The die temperature input (relative name) and its type: degrees Celsius, which set
+#: ``temperature_k`` (the node takes it on arrival; replay from its bag time).
+TEMPERATURE_TOPIC: Final = 'temperature'
+TEMPERATURE_TYPE: Final = 'sensor_msgs/msg/Temperature'
 COMMAND_KINDS: Final[dict[str, CommandKind]] = {
     'accel_cmd': 'accel',
     'force_cmd': 'force',

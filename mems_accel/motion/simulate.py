@@ -291,11 +291,30 @@ class PreparedAxis:
         self._front_ns = int(stamps[-1])
         return np.array(out, dtype=np.float64)
 
+    @property
+    def filter_state(self) -> tuple[float, ...] | None:
+        """The readout filter's state where :meth:`front_end` last left it (None: no filter).
+
+        With the state of :meth:`state_at` at the same instant, where a next stretch of the
+        motion starts (offline replay across a change of the axis model).
+        """
+        return None if self._observer is None else self._observer.state
+
+    def state_at(self, t_ns: int) -> AxisState:
+        """The exact state at ``t_ns`` [int ns] (``start_ns`` to ``end_ns``), stop included."""
+        x, v, stop = self._evaluate(np.array([t_ns], dtype=np.int64))
+        return AxisState(float(x[0]), float(v[0]), int(stop[0]))
+
     def evaluate(self, stamps_ns: IntArray | ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Displacement [m] and velocity [m/s] at ``stamps_ns`` [int ns]."""
-        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        x, v, _ = self._evaluate(np.asarray(stamps_ns, dtype=np.int64))
+        return x, v
+
+    def _evaluate(self, stamps: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Displacement [m], velocity [m/s] and stop (-1, 0, +1) at ``stamps`` [int ns]."""
         if self._pieces is None:
-            return evaluate(self.osc, self._states, stamps)
+            x, v = evaluate(self.osc, self._states, stamps)
+            return x, v, np.zeros(stamps.size)
         base, offset, fields = self._pieces
         keys = base + np.ceil(offset * NS_PER_S).astype(np.int64)
         index = np.searchsorted(keys, stamps, side='right') - 1
@@ -307,7 +326,11 @@ class PreparedAxis:
         x, v = propagate(self.osc, row[:, 0], row[:, 1], row[:, 2], row[:, 3], tau)
         stop = row[:, 4]
         gap = self.gap_m
-        return np.where(stop != 0, stop * gap, np.clip(x, -gap, gap)), np.where(stop != 0, 0.0, v)
+        return (
+            np.where(stop != 0, stop * gap, np.clip(x, -gap, gap)),
+            np.where(stop != 0, 0.0, v),
+            stop,
+        )
 
 
 def simulate_axis_with_stops(

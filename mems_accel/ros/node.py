@@ -45,12 +45,15 @@ from rclpy.serialization import deserialize_message
 
 from ..cli.common import ArgumentParser, single_threaded_blas
 from ..config.params import NODE_NAME, PARAMETERS, NodeSettings, ParamSpec, SensorParams, Value
+from ..constants import CELSIUS_ZERO_K
 from ..device.model import build_axes
 from ..errors import MemsAccelError
 from ..io.messages import (
     ACCELERATION_TOPICS,
     COMMAND_TYPES,
     DIAGNOSTICS_TOPIC,
+    TEMPERATURE_TOPIC,
+    TEMPERATURE_TYPE,
     Command,
     MessageFactory,
     OutputEncoder,
@@ -112,12 +115,6 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         text.type = ParameterType.PARAMETER_DOUBLE
         text.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
     return text
-
-
-#: The die temperature input (relative: under the node's namespace).
-TEMPERATURE_TOPIC = 'temperature'
-#: 0 degrees Celsius [K].
-CELSIUS_ZERO_K = 273.15
 
 
 class SensorNode(Node):
@@ -185,7 +182,7 @@ class SensorNode(Node):
         ]
         #: sensor_msgs/Temperature of the die (degrees Celsius): sets temperature_k.
         self._temperature_subscription = self.create_subscription(
-            self._factory.type('sensor_msgs/msg/Temperature'),
+            self._factory.type(TEMPERATURE_TYPE),
             TEMPERATURE_TOPIC,
             self._on_temperature,
             SENSOR_QOS,

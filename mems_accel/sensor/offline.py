@@ -28,7 +28,7 @@ from ..motion.dynamics import FloatArray
 from ..motion.inputs import InputSegments, IntArray, hold_commands
 from ..motion.sampling import median_rate_hz
 from ..motion.simulate import PreparedAxis
-from ..motion.trajectory import ContactEvent
+from ..motion.trajectory import AxisState, ContactEvent
 from ..readout import sigma_delta
 from ..readout.chain import IDENTITY, Readout, ReadoutSettings, apply_matrix
 
@@ -140,19 +140,35 @@ class Sensor:
         hold: InputHold | None = None,
         start_ns: int,
         end_ns: int,
+        state: Mapping[str, AxisState] | None = None,
+        filter_state: Mapping[str, tuple[float, ...] | None] | None = None,
     ) -> dict[str, PreparedAxis]:
         """Every axis under the commands, from its rest state at ``start_ns`` to ``end_ns``.
 
         The rest state and the constant electrostatic force come from the axis model
-        (:attr:`AxisModel.rest_state`, :meth:`AxisModel.with_bias`).
+        (:attr:`AxisModel.rest_state`, :meth:`AxisModel.with_bias`). ``state``: per axis, the
+        exact state at ``start_ns`` instead (where a stretch under other axis models ended:
+        :meth:`PreparedAxis.state_at`), and ``filter_state`` the readout filter's there
+        (:attr:`PreparedAxis.filter_state`; by default settled on the start displacement).
         """
         segments = self.input_segments(accel_mps2=accel_mps2, force_n=force_n, hold=hold)
-        return self._prepare(segments, start_ns=start_ns, end_ns=end_ns)
+        return self._prepare(
+            segments, start_ns=start_ns, end_ns=end_ns, state=state, filter_state=filter_state
+        )
 
     def _prepare(
-        self, segments: dict[str, InputSegments], *, start_ns: int, end_ns: int
+        self,
+        segments: dict[str, InputSegments],
+        *,
+        start_ns: int,
+        end_ns: int,
+        state: Mapping[str, AxisState] | None = None,
+        filter_state: Mapping[str, tuple[float, ...] | None] | None = None,
     ) -> dict[str, PreparedAxis]:
         front = ReadoutSettings.of(self.params).front
+        states = {axis: model.rest_state for axis, model in self.axes.items()}
+        states.update(state or {})
+        filters = dict(filter_state or {})
         return {
             axis: PreparedAxis(
                 model.oscillator,
@@ -160,8 +176,10 @@ class Sensor:
                 model.with_bias(segments[axis], start_ns),
                 start_ns=start_ns,
                 end_ns=end_ns,
-                state=model.rest_state,
-                observer=front.observer(model.oscillator, start_ns, rest_m=model.rest_state.x_m),
+                state=states[axis],
+                observer=front.observer(
+                    model.oscillator, start_ns, rest_m=states[axis].x_m, state=filters.get(axis)
+                ),
             )
             for axis, model in self.axes.items()
         }
@@ -178,11 +196,14 @@ class Sensor:
         force_n: Commands | None = None,
         hold: InputHold | None = None,
         start_ns: int | None = None,
+        state: Mapping[str, AxisState] | None = None,
     ) -> SimulationResult:
         """Exact response at ``stamps_ns`` [int ns] to acceleration and/or force commands.
 
         The proof mass is at rest at ``start_ns`` (default: the first output stamp or
-        command, whichever is earlier). ``hold`` defaults to ``params.input_hold``.
+        command, whichever is earlier), or per axis in ``state`` there (open loop only; a
+        readout filter then starts settled on its displacement). ``hold`` defaults to
+        ``params.input_hold``.
         The proof mass stops at ``+-(rest_gap_m - contact_gap_m)`` (see
         :mod:`mems_accel.motion.trajectory`); ``contacts`` lists when it reached a stop. Noise and
         electronics (:mod:`mems_accel.readout.chain`) apply as configured, with the median stamp
@@ -201,8 +222,10 @@ class Sensor:
             start_ns = min(firsts, default=0)
         end_ns = int(stamps.max()) if stamps.size else start_ns
         if self.params.readout_mode == 'force_feedback':
+            if state is not None:
+                raise CommandError('a start state is for open loop (readout_mode open_loop)')
             return self._force_feedback(segments, stamps, start_ns=start_ns)
-        prepared = self._prepare(segments, start_ns=start_ns, end_ns=end_ns)
+        prepared = self._prepare(segments, start_ns=start_ns, end_ns=end_ns, state=state)
         x = np.zeros((stamps.size, len(AXES)))
         v = np.zeros_like(x)
         for column, axis in enumerate(AXES):
