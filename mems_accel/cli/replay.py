@@ -8,7 +8,15 @@ import sys
 from collections.abc import Sequence
 
 from ..config.params import NodeSettings, SensorParams
-from ..io.replay import BYTES_PER_SAMPLE, MAX_SAMPLES, replay, terminal_progress
+from ..io.messages import output_types
+from ..io.replay import (
+    BYTES_PER_SAMPLE,
+    MAX_SAMPLES,
+    bytes_per_sample,
+    replay,
+    terminal_progress,
+    written_topology,
+)
 from .common import (
     ArgumentParser,
     add_namespace_option,
@@ -39,7 +47,8 @@ def _main(argv: Sequence[str] | None) -> int:
         description='Run the sensor model over the commands of a bag and write '
         'what the node would publish (displacement, capacitance, for sense_topology '
         'differential capacitance_opposite, imu/data_raw, on the grid of the output rate), '
-        'the commands, and the parameters used.',
+        'the commands, and the parameters used. A temperature topic (sensor_msgs/Temperature, '
+        'Celsius) changes temperature_k from its bag time, as in the node.',
     )
     parser.add_argument('in_bag', metavar='IN_BAG')
     parser.add_argument('--out', required=True, metavar='OUT_BAG')
@@ -52,7 +61,9 @@ def _main(argv: Sequence[str] | None) -> int:
         'to resolve the 6.66 kHz ringing',
     )
     add_namespace_option(
-        parser, what='commands from /NS/accel_cmd, /NS/force_cmd, outputs written under /NS'
+        parser,
+        what='commands from /NS/accel_cmd, /NS/force_cmd, /NS/imu_truth, die temperature from '
+        '/NS/temperature, outputs written under /NS',
     )
     parser.add_argument(
         '--max-samples',
@@ -60,8 +71,9 @@ def _main(argv: Sequence[str] | None) -> int:
         default=MAX_SAMPLES,
         metavar='N',
         help=f'refuse a replay of more than N output samples (default {MAX_SAMPLES}: '
-        f'about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB of bag, checked before anything '
-        'is computed)',
+        f'about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB of bag with mcap lz4, '
+        f'{MAX_SAMPLES * bytes_per_sample(compression="none") / 1e9:.1f} GB uncompressed, '
+        'single-sided; checked before anything is computed)',
     )
     add_storage_options(parser)
     parser.add_argument('--force', action='store_true', help='replace an existing --out')
@@ -86,9 +98,13 @@ def _main(argv: Sequence[str] | None) -> int:
         max_samples=args.max_samples,
     )
     contacts = sum(summary.contacts.values())
+    topics = len(output_types(written_topology(params)))
+    refused = summary.refused_temperatures
     print(
-        f'{args.out}: {summary.samples} samples x 3 topics'
+        f'{args.out}: {summary.samples} samples x {topics} topics'
         + (f', {contacts} contacts' if contacts else '')
+        + (f', {summary.temperatures} temperature changes' if summary.temperatures else '')
+        + (f', {refused} temperatures refused (out of range or not finite)' if refused else '')
     )
     return 0
 

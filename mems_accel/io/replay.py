@@ -107,7 +107,7 @@ def bytes_per_sample(
     return sum(sizes[kind] * ratios[kind] for kind in output_types(sense_topology).values())
 
 
-def _written_topology(params: SensorParams) -> SenseTopology:
+def written_topology(params: SensorParams) -> SenseTopology:
     """The topology of the outputs replay writes: force feedback always writes both plates."""
     return 'differential' if params.readout_mode == 'force_feedback' else params.sense_topology
 
@@ -618,7 +618,7 @@ def replay(
         bytes_per_sample=bytes_per_sample(
             storage=storage,
             compression=compression,
-            sense_topology=_written_topology(params),
+            sense_topology=written_topology(params),
         ),
     )
     schedule = temperature_schedule(log, params, settings=settings, rate_hz=rate)
