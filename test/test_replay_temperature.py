@@ -118,12 +118,15 @@ def run(source: Path, out: Path, **values: object) -> ReplaySummary:
     return replay(source, out, params=params, settings=settings, rate_hz=RATE_HZ)
 
 
-@pytest.mark.parametrize('damping', [{}, {'damping_n_s_per_m': 2e-7}])
+@pytest.mark.parametrize(
+    'damping', [{}, {'damping_n_s_per_m': 2e-7}, {'damping_model': 'squeeze_film'}]
+)
 def test_temperature_changes_replay_as_pieces_from_the_carried_state(
     tmp_path: Path, damping: dict[str, float]
 ) -> None:
-    """The gas damping (temperature-dependent viscosity: overdamped) or a fixed one (zeta =
-    0.11: the changes land mid-ringing)."""
+    """Undamped (vacuum, the default), damped (zeta = 0.11) or by the squeeze film of air (b
+    follows the gas viscosity at T): the changes land mid-transient, where the state (x, v)
+    at the change decides all that follows."""
     bag = tmp_path / 'step'
     # 320 K at 0.4 ms, the same again (nothing), out of range and NaN (refused, nothing
     # changes), then 280 K at 1.2003 ms (between samples: acts after 1.200 ms).

@@ -1,5 +1,8 @@
 """``play BAG``: publishes a bag's command topics on the ROS graph at recorded pace.
 
+A ``temperature`` topic (the die temperature the node takes) is played with them, each message
+at its bag time, so that a live run of the bag is the bag's ``replay``.
+
 The bag's commands are found under ``--namespace`` (fully qualified as rosbag2 writes them, or
 relative as older bags have them) and published under play's own namespace, which is that
 namespace unless ``--ros-args -r __ns:=/other`` moves them; remaps apply as to any node.
@@ -26,7 +29,13 @@ from rclpy.node import Node
 from ..cli.common import ArgumentParser, add_namespace_option, run
 from ..errors import MemsAccelError
 from ..io.bags import BagReader
-from ..io.messages import COMMAND_TYPES, MAX_STAMP_NS, MessageFactory
+from ..io.messages import (
+    COMMAND_TYPES,
+    MAX_STAMP_NS,
+    TEMPERATURE_TOPIC,
+    TEMPERATURE_TYPE,
+    MessageFactory,
+)
 from ..io.replay import commands_of
 from .qos import STATUS_DEPTH, TOOL_QOS
 from .shutdown import StopSignals
@@ -40,8 +49,9 @@ EXIT_UNHEARD = 1
 def _parser() -> ArgumentParser:
     parser = ArgumentParser(
         prog=PROG,
-        description='Publish the command topics (accel_cmd, force_cmd) of a bag at '
-        'recorded pace; with --clock also /clock, so a node with use_sim_time follows the bag. '
+        description='Publish the command topics (accel_cmd, force_cmd, imu_truth) of a bag, '
+        'and its temperature topic, at recorded pace; with --clock also /clock, so a node '
+        'with use_sim_time follows the bag. '
         'ROS arguments follow --ros-args (-r __ns:=/imu1, remaps).',
     )
     parser.add_argument('bag', metavar='BAG')
@@ -115,19 +125,22 @@ def _play(
 ) -> bool:
     """Play ``items``; False when no command topic had a subscriber (nothing was played).
 
-    Topics with fewer subscribers than ``--subscribers`` after ``--wait`` are warned about.
+    Command topics with fewer subscribers than ``--subscribers`` after ``--wait`` are warned
+    about; the temperature topic, like /clock, waits for one.
     """
     factory = MessageFactory.for_rclpy()
-    publishers = {
+    every = {
         topic: node.create_publisher(factory.type(kind), topic, TOOL_QOS)
         for topic, kind in topics.items()
     }
+    publishers = {topic: p for topic, p in every.items() if topic in COMMAND_TYPES}
+    temperature = every.get(TEMPERATURE_TOPIC)
     clock = None
     clock_type = factory.type('rosgraph_msgs/msg/Clock')
     if args.clock:
         clock = node.create_publisher(clock_type, '/clock', STATUS_DEPTH)
     deadline = time.monotonic() + args.wait
-    waited_for = [*publishers.values(), *([clock] if clock is not None else [])]
+    waited_for = [*publishers.values(), *(p for p in (clock, temperature) if p is not None)]
 
     def ready() -> bool:
         commands = all(p.get_subscription_count() >= args.subscribers for p in publishers.values())
@@ -140,8 +153,11 @@ def _play(
         for p in publishers.values()
         if p.get_subscription_count() < args.subscribers
     ]
-    if clock is not None and not clock.get_subscription_count():
-        short.append('/clock has no subscriber')
+    short += [
+        f'{p.topic_name} has no subscriber'
+        for p in (clock, temperature)
+        if p is not None and not p.get_subscription_count()
+    ]
     for line in short:
         print(f'{PROG}: warning: {line} after --wait {args.wait:g} s', file=sys.stderr)
     if not any(p.get_subscription_count() for p in publishers.values()):
@@ -173,7 +189,7 @@ def _play(
             _sleep_until(wall0 + (stamp - start_ns) / 1e9 / rate, signals)
             tick(stamp)
             last_clock = stamp
-            publishers[topic].publish(data)
+            every[topic].publish(data)
         tick(end_ns)
         tail_end = end_ns + round(args.tail * 1e9)
         while clock is not None and last_clock + step_ns <= tail_end:
@@ -213,13 +229,18 @@ def _main(full: list[str]) -> int:
             'the last instant builtin_interfaces/Time holds'
         )
     topics = {name: COMMAND_TYPES[name] for name in log.streams}
+    items = log.raw
+    if log.temperatures:
+        topics[TEMPERATURE_TOPIC] = TEMPERATURE_TYPE
+        temperatures = [(TEMPERATURE_TOPIC, m.bag_ns, m.data) for m in log.temperatures]
+        items = sorted([*log.raw, *temperatures], key=lambda item: item[1])  # by bag time
     init_rclpy(full)
     node = None
     heard = True
     with StopSignals() as signals:
         try:
             node = Node('mems_accel_play', namespace=args.namespace)
-            heard = _play(node, args, topics, log.raw, start_ns, end_ns, signals)
+            heard = _play(node, args, topics, items, start_ns, end_ns, signals)
             # the last messages leave before the publishers go
             _sleep_until(time.monotonic() + 0.2, signals)
         except ExternalShutdownException:
