@@ -131,3 +131,94 @@ def test_a_differential_live_run_records_both_plates_as_the_replay(tmp_path: Pat
         b = np.array([offline[s] for s in stamps])
         assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), topic
     assert np.ptp(b[:, 0]) > 0.0  # the step moved x
+
+
+def _temperature_bag(path: Path, change_ns: int | None) -> int:
+    """The 0.3 s step of ``scenario step`` with a 320 K die temperature at bag time
+    ``change_ns`` (none: without the topic), fully qualified as ``ros2 bag record`` writes it;
+    the first command's stamp [ns]."""
+    from mems_accel.constants import CELSIUS_ZERO_K
+    from mems_accel.io.bags import TYPESTORE, BagWriter, serialize
+    from mems_accel.io.messages import (
+        COMMAND_TYPES,
+        TEMPERATURE_TYPE,
+        MessageFactory,
+        input_payloads,
+    )
+    from mems_accel.io.scenarios import ScenarioOptions, generate
+
+    scenario = generate('step', ScenarioOptions(duration_s=0.3))
+    blob, size = input_payloads(scenario.topic, scenario.stamps_ns, '', scenario.values)
+    factory = MessageFactory.for_typestore(TYPESTORE)
+    message = factory.type(TEMPERATURE_TYPE)(
+        header=factory.header(0, ''), temperature=320.0 - CELSIUS_ZERO_K, variance=0.0
+    )
+    with BagWriter(path) as bag:
+        bag.add_topic('/accel_cmd', COMMAND_TYPES['accel_cmd'])
+        bag.write_block('/accel_cmd', scenario.stamps_ns, blob, size)
+        if change_ns is not None:
+            bag.add_topic('/temperature', TEMPERATURE_TYPE)
+            bag.write('/temperature', change_ns, serialize(message, TEMPERATURE_TYPE))
+    return int(scenario.stamps_ns[0])
+
+
+#: Temperature coefficients of bias, scale and stiffness, large enough to see.
+COEFFICIENTS = {
+    'bias_temperature_coefficient_mps2_per_k': '0.01',
+    'scale_temperature_coefficient_ppm_per_k': '500.0',
+    'youngs_modulus_tc_per_k': '-0.005',
+}
+
+
+def test_a_temperature_change_live_equals_the_replay(tmp_path: Path) -> None:
+    """A die temperature at 0.1505 s into the undamped step, played (play publishes the bag's
+    temperature topic) to the node on sim time: the node takes it on arrival, after the last
+    sample it has published (stamps up to 0.1505 s - output_delay_s 0.05 s); replay acts after
+    the same sample, from the state there, so the two agree at every stamp."""
+    commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
+    start = _temperature_bag(tmp_path / 'flat_in', None)
+    _temperature_bag(commands, start + 150_500_000)
+    run = record_live_run(
+        commands,
+        recorded,
+        env=isolated_env(new_domain()),
+        node_args=[arg for n, v in COEFFICIENTS.items() for arg in ('-p', f'{n}:={v}')],
+    )
+    assert run.record_code == 0, run.record_stderr
+    assert run.node_code == 0, run.node_stderr
+    assert 'late' not in run.node_stderr, run.node_stderr
+    assert 'parameters applied: temperature_k' in run.node_stderr, run.node_stderr
+    settings = {**COEFFICIENTS, 'output_delay_s': '0.05', 'max_command_latency_s': '0.1'}
+    given = [arg for n, v in settings.items() for arg in ('--set', f'{n}={v}')]
+    make('replay', commands, '--out', replayed, *given)
+    make('replay', tmp_path / 'flat_in', '--out', tmp_path / 'flat', *given)
+    live, offline, flat = (_readings(p) for p in (recorded, replayed, tmp_path / 'flat'))
+    assert set(live) == set(offline) == set(flat) and len(offline) == 301
+    stamps = sorted(offline)
+    a, b, c = (np.array([r[s] for s in stamps]) for r in (live, offline, flat))
+    # The change shows: replay at 300 K throughout differs after 0.100 s, not before; the
+    # bias moves by 0.01 m/s^2/K x 20 K on every axis (y and z have no input).
+    split = stamps.index(start + 100_000_000)
+    assert np.array_equal(b[: split + 1], c[: split + 1])
+    np.testing.assert_allclose(b[split + 1 :, 1:] - c[split + 1 :, 1:], 0.2, rtol=1e-9)
+    # Live = replay at every stamp, the change after the same sample (to rounding). Under
+    # load the node may have published a sample fewer when the message came (its tick at
+    # 0.150 s not yet run: 2 of 10 runs on the loaded machine): then it is exactly the replay
+    # of the message 1 ms earlier (2 ms: allowed, not seen), never anything else.
+    tolerance = 1e-12 * np.max(np.abs(b))
+    errors = {0: float(np.max(np.abs(a - b)))}
+    for lag in (1, 2):
+        if min(errors.values()) < tolerance:
+            break
+        earlier = tmp_path / f'earlier{lag}'
+        _temperature_bag(earlier, start + 150_500_000 - lag * 1_000_000)
+        make('replay', earlier, '--out', tmp_path / f'earlier{lag}_out', *given)
+        d = np.array([_readings(tmp_path / f'earlier{lag}_out')[s] for s in stamps])
+        assert np.any(np.abs(d - b) > 0.1)  # the candidates differ: the check can fail
+        errors[lag] = float(np.max(np.abs(a - d)))
+    assert min(errors.values()) < tolerance, errors
+    x_live, x_offline = _displacement(recorded), _displacement(replayed)
+    x_flat = _displacement(tmp_path / 'flat')
+    scale = max(abs(v[0]) for v in x_offline.values())
+    # Before the change the displacement is that at 300 K (the step rings at 6.66 kHz).
+    assert all(x_live[s] == pytest.approx(x_flat[s], abs=1e-12 * scale) for s in stamps[:split])
