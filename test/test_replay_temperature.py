@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import call
 
 from mems_accel import Commands, Sensor
 from mems_accel.config.params import NodeSettings, SensorParams
@@ -282,3 +283,15 @@ def test_the_readout_filter_state_carries_over(tmp_path: Path, kind: str) -> Non
     _, got, changed = read_outputs(tmp_path / 'b')
     assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max()
     assert np.abs(changed - reading).max() <= 1e-9 * np.abs(reading).max()
+
+
+def test_the_cli_counts_changes_and_refusals(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    bag = tmp_path / 'step'
+    write_bag(bag, [(T0 + 400_000, temperature(40.0)), (T0 + 500_000, temperature(2000.0))])
+    done = call(capfd, 'replay', bag, '--out', tmp_path / 'out')
+    assert done.returncode == 0, done.stderr
+    assert '1 temperature changes, 1 temperatures refused' in done.stdout
+    (line,) = done.stderr.strip().splitlines()
+    assert 'temperature 2000.0 C at' in line and 'refused' in line and 'temperature_k' in line

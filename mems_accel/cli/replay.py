@@ -97,6 +97,12 @@ def _main(argv: Sequence[str] | None) -> int:
         namespace=args.namespace,
         max_samples=args.max_samples,
     )
+    if summary.refused_temperatures:
+        print(
+            f'{PROG}: warning: {summary.refused_temperatures} temperature messages refused, '
+            f'nothing changed by them; the last: {summary.last_refusal}',
+            file=sys.stderr,
+        )
     contacts = sum(summary.contacts.values())
     topics = len(output_types(written_topology(params)))
     refused = summary.refused_temperatures
@@ -104,7 +110,7 @@ def _main(argv: Sequence[str] | None) -> int:
         f'{args.out}: {summary.samples} samples x {topics} topics'
         + (f', {contacts} contacts' if contacts else '')
         + (f', {summary.temperatures} temperature changes' if summary.temperatures else '')
-        + (f', {refused} temperatures refused (out of range or not finite)' if refused else '')
+        + (f', {refused} temperatures refused' if refused else '')
     )
     return 0
 

@@ -187,6 +187,8 @@ class ReplaySummary:
     #: or a parameter set the node refuses: out of range).
     temperatures: int = 0
     refused_temperatures: int = 0
+    #: Why the last refused one was refused (empty when none was).
+    last_refusal: str = ''
 
 
 def read_commands(path: str | Path, *, namespace: str = ROOT) -> CommandLog:
@@ -720,6 +722,7 @@ def replay(
         {axis: len(c) for axis, c in pieces.contacts.items()},
         schedule.applied,
         schedule.refused,
+        schedule.last_refusal,
     )
 
 
