@@ -22,7 +22,7 @@ from mems_accel.io.messages import (
     input_payloads,
 )
 from mems_accel.io.replay import ReplaySummary, grid, read_commands, replay
-from mems_accel.io.scenarios import ScenarioOptions, generate
+from mems_accel.io.scenarios import Scenario, ScenarioOptions, generate
 from mems_accel.motion.trajectory import AxisState
 from mems_accel.names import qualify
 
@@ -54,10 +54,11 @@ def write_bag(
     namespace: str = '/',
     topic: str | None = None,
     kind: str = TEMPERATURE_TYPE,
+    scenario: Scenario | None = None,
 ) -> None:
     """The step scenario's commands and ``temperatures`` (bag time [ns], CDR), as ``ros2 bag
     record`` writes them: fully qualified topics (``topic``: another name, e.g. relative)."""
-    scenario = generate('step', STEP)
+    scenario = scenario or generate('step', STEP)
     blob, size = input_payloads(scenario.topic, scenario.stamps_ns, '', scenario.values)
     commands = qualify(scenario.topic, namespace)
     name = topic or qualify('temperature', namespace)
@@ -85,12 +86,15 @@ def read_outputs(path: Path, namespace: str = '/') -> tuple[np.ndarray, np.ndarr
 
 
 def piecewise_reference(
-    stamps: np.ndarray, changes: Sequence[tuple[int, float]], **values: object
+    stamps: np.ndarray,
+    changes: Sequence[tuple[int, float]],
+    scenario: Scenario | None = None,
+    **values: object,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Displacement and reading from :meth:`Sensor.simulate`, one call per temperature: the
     samples at or before each change instant under the previous temperature, the next piece
     from the state (displacement, velocity) of the last sample before it."""
-    scenario = generate('step', STEP)
+    scenario = scenario or generate('step', STEP)
     commands = Commands(scenario.stamps_ns, scenario.values)
     kelvins = [300.0, *(k for _, k in changes)]
     splits = [int(stamps[0]) - 1, *(s for s, _ in changes), int(stamps[-1])]
@@ -295,3 +299,24 @@ def test_the_cli_counts_changes_and_refusals(
     assert '1 temperature changes, 1 temperatures refused' in done.stdout
     (line,) = done.stderr.strip().splitlines()
     assert 'temperature 2000.0 C at' in line and 'refused' in line and 'temperature_k' in line
+
+
+@pytest.mark.parametrize('hold', ['zoh', 'foh'])
+def test_a_piece_takes_only_its_own_commands(tmp_path: Path, hold: str) -> None:
+    """A 2 kHz sine given every 10 us (300 commands), first-order or zero-order hold: each
+    piece is prepared from the commands around it, and equals the piecewise reference made
+    from the whole stream."""
+    options = ScenarioOptions(
+        duration_s=0.003, amplitude=20.0, frequency_hz=2000.0, rate_hz=1e5, onset_s=0.0
+    )
+    scenario = generate('sine', options)
+    changes = [(T0 + 700_000, 320.0), (T0 + 1_900_000, 290.0)]
+    messages = [(t + 400, temperature(k - CELSIUS_ZERO_K)) for t, k in changes]
+    write_bag(tmp_path / 'sine', messages, scenario=scenario)
+    run(tmp_path / 'sine', tmp_path / 'out', input_hold=hold, damping_n_s_per_m=2e-7)
+    stamps, x, a = read_outputs(tmp_path / 'out')
+    want_x, want_a = piecewise_reference(
+        stamps, changes, scenario, input_hold=hold, damping_n_s_per_m=2e-7
+    )
+    np.testing.assert_allclose(x, want_x, rtol=0, atol=1e-12 * float(np.abs(want_x).max()))
+    np.testing.assert_allclose(a, want_a, rtol=0, atol=1e-12 * float(np.abs(want_a).max()))

@@ -546,18 +546,31 @@ class TemperaturePieces:
         state = {axis: p.state_at(change.at_ns) for axis, p in self.prepared.items()}
         filters = {axis: p.filter_state for axis, p in self.prepared.items()}
         sensor = Sensor(change.params)
-        accel, force = self._commands
+        end = self.schedule.end_ns(self._next, self._log.end_ns)
+        accel, force = (_window(c, change.at_ns, end) for c in self._commands)
         self.prepared = sensor.prepare(
             accel_mps2=accel,
             force_n=force,
             start_ns=change.at_ns,
-            end_ns=self.schedule.end_ns(self._next, self._log.end_ns),
+            end_ns=end,
             state=state,
             filter_state=filters,
         )
         self.readout.retune(sensor.axes, rate_hz=self._rate_hz)
         for axis, prepared in self.prepared.items():
             self.contacts[axis].extend(prepared.contacts)
+
+
+def _window(commands: Commands | None, start_ns: int, end_ns: int) -> Commands | None:
+    """The commands a piece from ``start_ns`` to ``end_ns`` needs: from the two before its
+    start (the held one, and the one a first-order hold ramps from) to the two after its end
+    (so a piece costs its own commands, not the whole log's)."""
+    if commands is None:
+        return None
+    stamps = np.asarray(commands.stamps_ns)
+    begin = max(0, int(np.searchsorted(stamps, start_ns, side='right')) - 2)
+    end = int(np.searchsorted(stamps, end_ns, side='right')) + 2
+    return Commands(stamps[begin:end], np.asarray(commands.values)[begin:end])
 
 
 def replay(
