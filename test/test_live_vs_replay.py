@@ -178,8 +178,9 @@ COEFFICIENTS = {
 def test_a_temperature_change_live_equals_the_replay(tmp_path: Path) -> None:
     """A die temperature at 0.1505 s into the undamped step, played (play publishes the bag's
     temperature topic) to the node on sim time: the node takes it on arrival, after the last
-    sample it has published (stamps up to 0.1505 s - output_delay_s 0.05 s); replay acts after
-    the same sample, from the state there, so the two agree at every stamp."""
+    sample it has published (stamps up to 0.1505 s - output_delay_s 0.05 s on time; earlier
+    when a loaded machine kept it behind); replay acts after the same sample, from the state
+    there, so the two agree at every stamp."""
     commands, recorded, replayed = tmp_path / 'step', tmp_path / 'live', tmp_path / 'offline'
     start = _temperature_bag(tmp_path / 'flat_in', None)
     _temperature_bag(commands, start + 150_500_000)
@@ -206,24 +207,22 @@ def test_a_temperature_change_live_equals_the_replay(tmp_path: Path) -> None:
     split = stamps.index(start + 100_000_000)
     assert np.array_equal(b[: split + 1], c[: split + 1])
     np.testing.assert_allclose(b[split + 1 :, 1:] - c[split + 1 :, 1:], 0.2, rtol=1e-9)
-    # Live = replay at every stamp, the change after the same sample (to rounding). Under
-    # load the node may have published a sample fewer when the message came (its tick at
-    # 0.150 s not yet run: 2 of 10 runs on the loaded machine): then it is exactly the replay
-    # of the message 1 ms earlier (2 ms: allowed, not seen), never anything else.
+    # The node took the message after the sample it had published last: that is the last
+    # stamp at 300 K in its bag (y and z jump by 0.2 m/s^2 after it). On time it is 0.100 s;
+    # behind (load), earlier, within the 0.25 s the node catches up before it skips.
+    moved = np.flatnonzero(np.abs(a[:, 1:] - c[:, 1:]).max(axis=1) > 0.1)
+    assert moved.size and np.all(np.diff(moved) == 1) and moved[-1] == len(stamps) - 1
+    taken = int(moved[0]) - 1  # the last sample before the change
+    assert split - 250 <= taken <= split, (taken, split)
     tolerance = 1e-12 * np.max(np.abs(b))
-    errors = {0: float(np.max(np.abs(a - b)))}
-    for lag in (1, 2):
-        if min(errors.values()) < tolerance:
-            break
-        earlier = tmp_path / f'earlier{lag}'
-        _temperature_bag(earlier, start + 150_500_000 - lag * 1_000_000)
-        make('replay', earlier, '--out', tmp_path / f'earlier{lag}_out', *given)
-        d = np.array([_readings(tmp_path / f'earlier{lag}_out')[s] for s in stamps])
-        assert np.any(np.abs(d - b) > 0.1)  # the candidates differ: the check can fail
-        errors[lag] = float(np.max(np.abs(a - d)))
-    assert min(errors.values()) < tolerance, errors
-    x_live, x_offline = _displacement(recorded), _displacement(replayed)
-    x_flat = _displacement(tmp_path / 'flat')
-    scale = max(abs(v[0]) for v in x_offline.values())
-    # Before the change the displacement is that at 300 K (the step rings at 6.66 kHz).
-    assert all(x_live[s] == pytest.approx(x_flat[s], abs=1e-12 * scale) for s in stamps[:split])
+    assert np.abs(a[: taken + 1] - c[: taken + 1]).max() < tolerance  # 300 K up to there
+    # ... and from there on what replay gives for the message arriving right after it
+    arrival = stamps[taken] + 50_000_000 + 500_000  # after the sample, output_delay_s later
+    again = tmp_path / 'as_taken'
+    _temperature_bag(again, arrival)
+    make('replay', again, '--out', tmp_path / 'as_taken_out', *given)
+    d = np.array([_readings(tmp_path / 'as_taken_out')[s] for s in stamps])
+    assert np.abs(a - d).max() < tolerance, (taken, split)
+    x_live, x_taken = _displacement(recorded), _displacement(tmp_path / 'as_taken_out')
+    scale = max(abs(v[0]) for v in x_taken.values())
+    assert all(x_live[s] == pytest.approx(x_taken[s], abs=1e-12 * scale) for s in stamps)
