@@ -253,14 +253,18 @@ def test_contacts_count_what_was_published_and_never_go_back() -> None:
     model = SENSOR.axes['x']
     full = LoopSettings.of(SENSOR.params).range_mps2(model)
     pinned = 1.2 * (full + model.stiffness_n_per_m * model.stop_m / model.proof_mass_kg)
-    live = _live()
+    live = _live(latency_ns=20 * MS)
     live.command('accel', START, (pinned, 0.0, 0.0), now_ns=START)
     for t in STAMPS[:10].tolist():
         live.sample(t)
     assert live.counters.contacts == 1 and live.counters.last_impact_speed_m_per_s > 0.0
-    late = int(STAMPS[9])
-    assert live.command('accel', START, (0.0, 0.0, 0.0), now_ns=late) == 'late'
-    assert live.command('accel', late - 4 * MS, (0.0, 0.0, 0.0), now_ns=late) == 'applied'
+    assert live.at_stop[0] == 1
+    # cancelled 10 us after it began, before the mass got to the stop: the re-run from the
+    # start has no arrival at all, and the one published stays counted, once
+    assert live.command('accel', START + 10_000, (0.0, 0.0, 0.0), now_ns=int(STAMPS[9])) == (
+        'applied'
+    )
     for t in STAMPS[10:14].tolist():
         live.sample(t)
-        assert live.counters.contacts >= 1
+    assert live._loop is not None and live._loop._feedback.contacts['x'] == 0  # the re-run
+    assert live.counters.contacts == 1 and live.at_stop[0] == 0

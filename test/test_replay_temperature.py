@@ -320,3 +320,34 @@ def test_a_piece_takes_only_its_own_commands(tmp_path: Path, hold: str) -> None:
     )
     np.testing.assert_allclose(x, want_x, rtol=0, atol=1e-12 * float(np.abs(want_x).max()))
     np.testing.assert_allclose(a, want_a, rtol=0, atol=1e-12 * float(np.abs(want_a).max()))
+
+
+def test_a_bouncing_mass_counts_each_contact_once_across_pieces(tmp_path: Path) -> None:
+    """Each piece reports the contacts of its own span: a prepared piece walks on to its last
+    command, past its end, and those contacts belong to the next piece (counted once)."""
+    scenario = generate(
+        'step', ScenarioOptions(duration_s=0.03, amplitude=3000.0, axis='x', onset_s=0.0)
+    )
+    start = int(scenario.stamps_ns[0])
+    params = SensorParams.from_values({'contact_restitution': 0.6})
+    settings = NodeSettings.from_values({})
+    counts = []
+    for name, messages in [
+        ('plain', []),
+        ('tiny', [(start + 100_000, temperature(300.0001 - CELSIUS_ZERO_K))]),
+    ]:
+        write_bag(tmp_path / name, messages, scenario=scenario)
+        summary = replay(
+            tmp_path / name,
+            tmp_path / f'{name}_out',
+            params=params,
+            settings=settings,
+            rate_hz=1e5,
+        )
+        with BagReader(tmp_path / f'{name}_out') as reader:
+            info = reader.custom(CUSTOM_REPLAY)
+        times = [event['t_ns'] for event in info['contact_events']['x']]
+        assert times == sorted(set(times))  # none twice
+        assert summary.contacts['x'] == info['contacts']['x'] == len(times)
+        counts.append(len(times))
+    assert counts[0] > 3 and counts[1] == counts[0]  # 1e-4 K moves no contact here

@@ -31,7 +31,7 @@ from ..motion.mounting import IDENTITY_RPY
 from ..motion.sampling import median_rate_hz, median_spacing
 from ..names import ROOT
 from ..readout.chain import IDENTITY, ReadoutSettings
-from ..sensor.offline import Sensor
+from ..sensor.offline import Commands, Sensor
 from . import closed_form
 
 InputClass = Literal['step', 'ramp', 'sine', 'other', 'none']
@@ -548,7 +548,7 @@ def _loop_measures(run: Run, column: int, given: AxisInput) -> dict[str, Value]:
     zeta = model.oscillator.damping_ratio
     ring = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2)) if zeta < 1.0 else 0.0
     open_peak = abs(given.level_n) / model.stiffness_n_per_m * (1.0 + ring)
-    held = float(np.max(np.abs(x[run.stamps_ns >= given.onset_ns]), initial=0.0))
+    held = _loop_peak_m(run, column, given.onset_ns)
     found['open_loop_peak_closed_form_m'] = open_peak
     found['loop_held_displacement_m'] = held
     found['loop_displacement_reduction'] = open_peak / held if held > 0.0 else None
@@ -565,6 +565,34 @@ def _loop_measures(run: Run, column: int, given: AxisInput) -> dict[str, Value]:
         else:
             found['reading_settling_time_s'] = None  # outside the band at the end
     return found
+
+
+#: Loop edges :func:`_loop_peak_m` simulates at most (beyond, the output stamps serve).
+LOOP_PEAK_EDGES: Final = 5_000_000
+
+
+def _loop_peak_m(run: Run, column: int, onset_ns: int) -> float:
+    """The largest ``|x|`` [m] within 20 ms after ``onset_ns``, at every loop edge.
+
+    The output stamps miss the microseconds after a step before the feedback catches up
+    (at 1 kHz a 500 m/s^2 step peaks at 1.1e-8 m at an edge, 2.9e-9 m at the outputs): the
+    loop is simulated again from the run's first stamp over the bag's commands, as
+    ``replay`` ran it; beyond :data:`LOOP_PEAK_EDGES` edges, the output stamps.
+    """
+    from ..readout.sigma_delta import LoopSettings
+
+    h = LoopSettings.of(run.sensor.params).period_ns
+    start = int(run.stamps_ns[0])
+    end = min(int(run.stamps_ns[-1]), onset_ns + 20_000_000)
+    x = run.displacement_m[:, column]
+    sampled = float(np.max(np.abs(x[run.stamps_ns >= onset_ns]), initial=0.0))
+    if end <= start or (end - start) // h > LOOP_PEAK_EDGES:
+        return sampled
+    edges = np.arange(start, end + 1, h, dtype=np.int64)
+    accel = Commands(*run.accel) if run.accel else None
+    force = Commands(*run.force) if run.force else None
+    motion = run.sensor.simulate(edges, accel_mps2=accel, force_n=force, start_ns=start)
+    return max(sampled, float(np.max(np.abs(motion.displacement_m[edges >= onset_ns, column]))))
 
 
 def _step_measures(

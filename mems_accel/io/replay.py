@@ -99,7 +99,7 @@ def bytes_per_sample(
     (:func:`~mems_accel.io.messages.output_types`), ``MESSAGE_BYTES x COMPRESSION_RATIO``.
 
     ``compression`` None is :data:`~mems_accel.io.bags.DEFAULT_COMPRESSION` on MCAP; sqlite3
-    is uncompressed. Within a factor 1.5 of the bags replay writes (test/test_bags.py); the
+    is uncompressed. Within a factor 1.5 of the bags replay writes (test/test_replay_size.py); the
     commands, a few per sample at most, are left out.
     """
     chosen: Compression = 'none' if storage == 'sqlite3' else compression or DEFAULT_COMPRESSION
@@ -392,7 +392,10 @@ def prepare(
     """
     accel, force = _commands(log, mount_rpy_rad)
     return sensor.prepare(
-        accel_mps2=accel, force_n=force, start_ns=log.start_ns, end_ns=end_ns or log.end_ns
+        accel_mps2=accel,
+        force_n=force,
+        start_ns=log.start_ns,
+        end_ns=log.end_ns if end_ns is None else end_ns,
     )
 
 
@@ -521,8 +524,12 @@ class TemperaturePieces:
         self._rate_hz = rate_hz
         self._commands = _commands(log, mount_rpy_rad)
         self._next = 0
-        #: Per axis, every contact so far, piece after piece.
-        self.contacts = {axis: list(p.contacts) for axis, p in prepared.items()}
+        #: Per axis, every contact so far, piece after piece: each piece's own, in its span
+        #: (a prepared axis walks on to its last command, past the piece's end).
+        end = schedule.end_ns(0, log.end_ns)
+        self.contacts = {
+            axis: _within(p.contacts, log.start_ns - 1, end) for axis, p in prepared.items()
+        }
 
     def split(self, stamps: IntArray) -> Iterator[tuple[IntArray, dict[str, PreparedAxis]]]:
         """``stamps`` (one chunk, in order, after the previous chunk) cut where the
@@ -559,7 +566,16 @@ class TemperaturePieces:
         )
         self.readout.retune(sensor.axes, rate_hz=self._rate_hz)
         for axis, prepared in self.prepared.items():
-            self.contacts[axis].extend(prepared.contacts)
+            self.contacts[axis].extend(_within(prepared.contacts, change.at_ns, end))
+
+
+def _within(events: Sequence[ContactEvent], after_ns: int, until_ns: int) -> list[ContactEvent]:
+    """The contacts at instants in ``(after_ns, until_ns]`` [int ns]."""
+    return [
+        event
+        for event in events
+        if after_ns < event.base_ns + round(event.offset_s * NS_PER_S) <= until_ns
+    ]
 
 
 def _window(commands: Commands | None, start_ns: int, end_ns: int) -> Commands | None:
@@ -633,7 +649,7 @@ def replay(
         on_input=on_input,
         bytes_per_sample=bytes_per_sample(
             storage=storage,
-            compression=compression,
+            compression=compression if compiled else 'none',  # rosbags' writer: uncompressed
             sense_topology=written_topology(params),
         ),
     )
