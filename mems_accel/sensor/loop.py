@@ -1,9 +1,11 @@
 """The force-feedback loop live: the sigma-delta loop run as the samples are asked for.
 
-:class:`LiveLoop` is :class:`~mems_accel.readout.sigma_delta.AxisLoop` per axis, advanced to each
-output sample's last loop edge, the very loop that ``replay`` and ``Sensor.simulate`` run in
-one go (same kernel, same seeded force noise, same decimator). The loop is sequential, so a
-command that arrives after the loop passed its stamp cannot be patched in: after every
+:class:`LiveLoop` runs a :class:`~mems_accel.readout.sigma_delta.ForceFeedback` (an
+:class:`~mems_accel.readout.sigma_delta.AxisLoop` per axis) one output stamp at a time, to
+each sample's last loop edge: the very object ``replay`` and ``Sensor.simulate`` run in
+chunks (same kernel, seeded force noise, decimator and output-referred terms). The loop is
+sequential, so a command that arrives after the loop passed its stamp cannot be patched in:
+after every
 sample each axis leaves a :class:`~mems_accel.readout.sigma_delta.LoopCheckpoint` at its next
 edge (the whole motion there, so going on from one gives the same numbers as never having
 stopped), and a change of the input from ``t`` on before the loops' next edge restarts them
