@@ -31,6 +31,7 @@ from ..motion.mounting import IDENTITY_RPY
 from ..motion.sampling import median_rate_hz, median_spacing
 from ..names import ROOT
 from ..readout.chain import IDENTITY, ReadoutSettings
+from ..readout.sigma_delta import LoopSettings
 from ..sensor.offline import Commands, Sensor
 from . import closed_form
 
@@ -530,10 +531,9 @@ def _loop_measures(run: Run, column: int, given: AxisInput) -> dict[str, Value]:
     :data:`LOOP_SETTLED` of the range ``F_fb / m`` of the command; an overload is a reading
     on the end code, ``|a| >= F_fb / m``.
     """
-    from ..readout.sigma_delta import LoopSettings  # the loop's own numbers
-
     model = run.sensor.axes[AXES[column]]
-    full = LoopSettings.of(run.sensor.params).range_mps2(model)
+    settings = LoopSettings.of(run.sensor.params)
+    full = settings.range_mps2(model)
     x = run.displacement_m[:, column]
     reading = run.reading_mps2[:, column]
     found: dict[str, Value] = {
@@ -548,7 +548,7 @@ def _loop_measures(run: Run, column: int, given: AxisInput) -> dict[str, Value]:
     zeta = model.oscillator.damping_ratio
     ring = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2)) if zeta < 1.0 else 0.0
     open_peak = abs(given.level_n) / model.stiffness_n_per_m * (1.0 + ring)
-    held = _loop_peak_m(run, column, given.onset_ns)
+    held = _loop_peak_m(run, column, given.onset_ns, period_ns=settings.period_ns)
     found['open_loop_peak_closed_form_m'] = open_peak
     found['loop_held_displacement_m'] = held
     found['loop_displacement_reduction'] = open_peak / held if held > 0.0 else None
@@ -571,17 +571,16 @@ def _loop_measures(run: Run, column: int, given: AxisInput) -> dict[str, Value]:
 LOOP_PEAK_EDGES: Final = 5_000_000
 
 
-def _loop_peak_m(run: Run, column: int, onset_ns: int) -> float:
+def _loop_peak_m(run: Run, column: int, onset_ns: int, *, period_ns: int) -> float:
     """The largest ``|x|`` [m] within 20 ms after ``onset_ns``, at every loop edge.
 
     The output stamps miss the microseconds after a step before the feedback catches up
     (at 1 kHz a 500 m/s^2 step peaks at 1.1e-8 m at an edge, 2.9e-9 m at the outputs): the
     loop is simulated again from the run's first stamp over the bag's commands, as
-    ``replay`` ran it; beyond :data:`LOOP_PEAK_EDGES` edges, the output stamps.
+    ``replay`` ran it (edges ``period_ns`` apart); beyond :data:`LOOP_PEAK_EDGES` edges, the
+    output stamps.
     """
-    from ..readout.sigma_delta import LoopSettings
-
-    h = LoopSettings.of(run.sensor.params).period_ns
+    h = period_ns
     start = int(run.stamps_ns[0])
     end = min(int(run.stamps_ns[-1]), onset_ns + 20_000_000)
     x = run.displacement_m[:, column]

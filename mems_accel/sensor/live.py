@@ -509,12 +509,9 @@ class LiveSensor:
             return
         if not self._input.finite(self.axes):
             return  # refused by the caller (_finite), which puts the old input back
-        changes = [
-            before[axis].first_difference_ns(segments[axis], self._anchor_ns)
-            if axis in before
-            else self._anchor_ns
-            for axis in AXES
-        ]
+        changes = (
+            before[axis].first_difference_ns(segments[axis], self._anchor_ns) for axis in AXES
+        )
         found = [change for change in changes if change is not None]
         self._loop.update(segments, changed_ns=min(found) if found else None)
 
