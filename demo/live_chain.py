@@ -47,6 +47,7 @@ def record_live_run(
     rate_hz: float = 1000.0,
     delay_s: float = 0.05,
     timeout_s: float = 120.0,
+    play_rate: float = 1.0,
 ) -> LiveRun:
     """Play ``commands`` into a sim-time node and record its outputs and commands.
 
@@ -54,7 +55,8 @@ def record_live_run(
     commands act from their stamp up to twice that late, so a loaded machine gives the same
     samples as ``replay``; ``node_args`` are more ``-p NAME:=VALUE`` arguments. The node's
     ``sense_topology`` is given apart: it decides the outputs waited for (``differential``
-    adds ``capacitance_opposite``).
+    adds ``capacitance_opposite``). ``play_rate``: ``play --rate``, below 1 for a node whose
+    model costs a good share of a core (sim time runs slower, the samples are the same).
 
     Raises
     ------
@@ -100,6 +102,7 @@ def record_live_run(
                 str(BIN / 'play'),
                 str(commands),
                 *('--clock', '--subscribers', '2', '--tail', str(2 * delay_s)),
+                *('--rate', str(play_rate)),
             ],
             env=dict(env),
             capture_output=True,

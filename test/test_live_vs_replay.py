@@ -87,6 +87,9 @@ def test_force_feedback_live_equals_the_replay(tmp_path: Path) -> None:
         node_args=node_args,
         sense_topology='differential',
         delay_s=0.2,  # samples wait 0.2 s for late commands: final on a loaded machine
+        # sim time at a quarter of the wall clock: beside two busy processes the loop node
+        # (half a core at full pace) fell 0.4 s behind and took commands late
+        play_rate=0.25,
     )
     assert run.record_code == 0, run.record_stderr
     assert run.node_code == 0, run.node_stderr
