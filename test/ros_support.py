@@ -121,6 +121,23 @@ class Graph:
             self.executor.spin_once(timeout_sec=0.02)
         return True
 
+    def call(self, client: Any, request: Any, *, timeout: float, retry_s: float = 5.0) -> Any:
+        """A service call's response, asked again every ``retry_s`` until ``timeout`` [s].
+
+        ``wait_for_service`` is true once the request topic has matched; the reply topic may
+        match later, and a reply sent before it did is lost for good (seen once in a loaded
+        fresh-clone run: a get_parameters that never answered in 120 s). The services the
+        tests call (get/set parameters) give the same answer when asked again.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            wait = min(retry_s, deadline - time.monotonic())
+            if self.spin_until(future.done, timeout=max(wait, 0.0)):
+                return future.result()
+            client.remove_pending_request(future)
+            assert time.monotonic() < deadline, f'{client.srv_name}: no answer in {timeout} s'
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()

@@ -273,9 +273,7 @@ def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
                 value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
             )
         )
-    future = client.call_async(request)
-    assert probe.spin_until(future.done, timeout=20.0)
-    result = future.result().result
+    result = probe.call(client, request, timeout=20.0).result
     return result.successful, result.reason
 
 
@@ -366,9 +364,7 @@ def _set_sim_time(probe: Graph, enabled: bool) -> tuple[bool, str]:
             value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=enabled),
         )
     )
-    future = client.call_async(request)
-    assert probe.spin_until(future.done, timeout=60.0)
-    result = future.result().results[0]
+    result = probe.call(client, request, timeout=60.0).results[0]
     probe.node.destroy_client(client)
     return result.successful, result.reason
 

@@ -24,9 +24,9 @@ def test_a_temperature_message_sets_temperature_k() -> None:
             assert probe.spin_until(lambda: publisher.get_subscription_count() > 0, 60.0)
 
             def kelvin() -> float:
-                future = client.call_async(GetParameters.Request(names=['temperature_k']))
-                assert probe.spin_until(future.done, timeout=60.0)
-                return float(parameter_value_to_python(future.result().values[0]))
+                request = GetParameters.Request(names=['temperature_k'])
+                answer = probe.call(client, request, timeout=60.0)
+                return float(parameter_value_to_python(answer.values[0]))
 
             assert kelvin() == 300.0
             publisher.publish(Temperature(temperature=46.85, variance=0.0))  # 320 K

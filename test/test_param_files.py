@@ -274,9 +274,8 @@ def _node_parameters(text: str, namespace: str, tmp_path: Path) -> dict[str, obj
             while not client.wait_for_service(timeout_sec=0.5):
                 assert node.process.poll() is None, node.stop()
                 assert time.monotonic() < deadline, f'no {service}'
-            future = client.call_async(GetParameters.Request(names=names))
-            assert probe.spin_until(future.done, timeout=120.0)
-            values = future.result().values
+            request = GetParameters.Request(names=names)
+            values = probe.call(client, request, timeout=120.0).values
     finally:
         code, _, err = node.stop()
     assert code == 0, err
