@@ -212,3 +212,60 @@ def test_params_file_sections_for_a_namespace(
     assert done.returncode == 0, done.stderr
     with BagReader(out) as reader:
         assert reader.custom(CUSTOM_PARAMETERS)['damping_n_s_per_m'] == 1.0e-6
+
+
+def test_an_unanswered_parameter_request_is_sent_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """record asks the node's get_parameters again after RETRY_S without an answer (a reply
+    sent before its topic matched is lost), drops the pending one, and takes the next answer."""
+    from mems_accel.config.params import PARAMETERS
+    from mems_accel.ros import record
+
+    clock = [0.0]
+    monkeypatch.setattr(record.time, 'monotonic', lambda: clock[0])
+
+    class Future:
+        def __init__(self) -> None:
+            self.answer: object = None
+
+        def done(self) -> bool:
+            return self.answer is not None
+
+        def result(self) -> object:
+            return self.answer
+
+    class Client:
+        def __init__(self) -> None:
+            self.sent: list[Future] = []
+            self.removed: list[Future] = []
+
+        def service_is_ready(self) -> bool:
+            return True
+
+        def call_async(self, _request: object) -> Future:
+            self.sent.append(Future())
+            return self.sent[-1]
+
+        def remove_pending_request(self, future: Future) -> None:
+            self.removed.append(future)
+
+    client = Client()
+
+    class Node:
+        def create_client(self, *_args: object) -> Client:
+            return client
+
+    request = record._ParameterRequest(Node(), '/mems_accel', wait_s=60.0)  # type: ignore[arg-type]
+    assert request.poll() is None and len(client.sent) == 1
+    clock[0] = request.RETRY_S - 0.1
+    assert request.poll() is None and not client.removed  # not yet
+    clock[0] = request.RETRY_S + 0.1
+    assert request.poll() is None and client.removed == client.sent[:1]
+    assert request.poll() is None and len(client.sent) == 2  # asked again
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    class Answer:
+        values = [ParameterValue(type=ParameterType.PARAMETER_NOT_SET)] * len(PARAMETERS)
+
+    client.sent[1].answer = Answer()
+    values = request.poll()
+    assert values is not None and set(values) == set(PARAMETERS)
