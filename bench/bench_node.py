@@ -1,7 +1,8 @@
 """Benchmark: the live node's sustained output rate, CPU share and command latency.
 
-For each executor and requested rate, starts ``sensor_node`` on its own DDS domain, lets it
-run, and from this (second) process measures over a window:
+For each row (an executor, a requested rate and the most wakes a second,
+``max_wake_rate_hz``), starts ``sensor_node`` on its own DDS domain, lets it run, and from this
+(second) process measures over a window:
 
 - samples received per wall-clock second against the requested rate;
 - the node's late (caught-up) and skipped samples, from its /diagnostics;
@@ -16,7 +17,10 @@ Run: ``.venv/bin/python bench/bench_node.py [--seconds S] [--loop]``; prints a M
 (``--loop``: force feedback at 1 kHz output, one row per loop clock). ``--profile N``: one row
 instead (events, ``--rate``), the node run under cProfile, then the top N functions of its
 profile by their own CPU time and by cumulative CPU time (the profile inflates the CPU row).
-``--rows events:1000,single:1000``: only those rows. ``--compare DIR``: an A/B in one run,
+``--rows events:1000,single:1000:250``: only those rows (``KIND:HZ[:WAKE_HZ]``; the
+default is :data:`DEFAULT_ROWS`). A ``floor-events`` or ``floor-single`` row runs
+:func:`serve_floor` instead of the node: the same publishers, subscriptions, wakes and bytes
+without the model, which is what rclpy and DDS cost alone. ``--compare DIR``: an A/B in one run,
 each row first with the package in ``DIR`` (e.g. an older commit's ``git archive``, put first
 on PYTHONPATH) and then with this one.
 ``--write FILE``: the table, with the date, the machine and the load before the run, also
@@ -43,7 +47,9 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Final
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -52,7 +58,8 @@ from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
-from mems_accel.config.params import MAX_OUTPUT_RATE_HZ
+from mems_accel.config.params import MAX_WAKE_RATE_HZ
+from mems_accel.sensor.grid import wake_period_ns
 
 TICKS = os.sysconf('SC_CLK_TCK')
 
@@ -99,6 +106,77 @@ def take_domain() -> int:
 _STAMP = struct.Struct('<iI')
 
 
+def serve_floor(executor_name: str, rate_hz: float, wake_rate_hz: float) -> int:
+    """The floor row's process: what rclpy and DDS cost without the model.
+
+    A node named as the sensor's, with its output publishers and input subscriptions (same
+    topics, types and QoS; the inputs are not read), wakes as the sensor does
+    (:func:`~mems_accel.sensor.grid.wake_period_ns`) and publishes
+    the due grid stamps' messages, the default encoder's bytes of a rest sample with each
+    header's stamp set, through the publishers' handles; no model, no readout, no diagnostics.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+
+    from mems_accel import Sensor
+    from mems_accel.io.messages import (
+        COMMAND_TYPES,
+        OUTPUT_TYPES,
+        TEMPERATURE_TOPIC,
+        TEMPERATURE_TYPE,
+        MessageFactory,
+        OutputEncoder,
+    )
+    from mems_accel.ros.qos import sensor_qos
+    from mems_accel.sensor.grid import SampleGrid
+    from mems_accel.sensor.live import LiveSensor
+
+    rclpy.init()
+    node = Node('mems_accel')
+    sensor = Sensor.from_values({})
+    live = LiveSensor(sensor.axes, start_ns=0)
+    encoder = OutputEncoder(
+        'imu_link', live.covariance, sense_topology='single', readout_mode='open_loop'
+    )
+    factory = MessageFactory.for_rclpy()
+    rows = [bytearray(data) for data in encoder.encode_row(live.sample(1))]
+    handles = [
+        node.create_publisher(factory.type(OUTPUT_TYPES[topic]), topic, sensor_qos()).handle
+        for topic in encoder.topics
+    ]
+    # the node's inputs, raw and unread (the probe sends a command every 100 ms)
+    for topic, kind in {**COMMAND_TYPES, TEMPERATURE_TOPIC: TEMPERATURE_TYPE}.items():
+        node.create_subscription(factory.type(kind), topic, lambda _: None, sensor_qos(), raw=True)
+    grid = SampleGrid(rate_hz=rate_hz, wake_rate_hz=wake_rate_hz)
+    clock = node.get_clock()
+    grid.start(clock.now().nanoseconds)
+
+    def tick() -> None:
+        stamps = grid.due(clock.now().nanoseconds)
+        for handle in handles:
+            handle.__enter__()
+        try:
+            for stamp in stamps:
+                sec, nanosec = divmod(stamp, 1_000_000_000)
+                for handle, data in zip(handles, rows, strict=True):
+                    _STAMP.pack_into(data, 4, sec, nanosec)
+                    handle.publish_raw(bytes(data))
+        finally:
+            for handle in handles:
+                handle.__exit__(None, None, None)
+
+    node.create_timer(grid.wake_ns / 1e9, tick)
+    executor = EventsExecutor() if executor_name == 'events' else SingleThreadedExecutor()
+    executor.add_node(node)
+    stopped: list[int] = []
+    signal.signal(signal.SIGINT, lambda *_: stopped.append(1))
+    while not stopped and rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
 def measure(
     executor_name: str,
     rate_hz: float,
@@ -107,33 +185,47 @@ def measure(
     extra: Sequence[str] = (),
     profile: Path | None = None,
     package: Path | None = None,
+    *,
+    wake_rate_hz: float = MAX_WAKE_RATE_HZ,
+    floor: bool = False,
 ) -> dict[str, float]:
-    """One row: the node at ``rate_hz`` (``extra``: more ``NAME:=VALUE`` parameters;
-    ``profile``: run it under cProfile, its stats written there; ``package``: the directory
-    whose ``mems_accel`` runs, first on PYTHONPATH)."""
+    """One row: the node at ``rate_hz`` waking at most ``wake_rate_hz`` times a second
+    (``extra``: more ``NAME:=VALUE`` parameters; ``profile``: run it under cProfile, its stats
+    written there; ``package``: the directory whose ``mems_accel`` runs, first on PYTHONPATH;
+    ``floor``: :func:`serve_floor` instead of the node)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     script = Path(sys.executable).with_name('sensor_node')
     command_line = [str(script)]
-    if profile is not None:
+    if floor:
+        command_line = [
+            sys.executable,
+            str(Path(__file__).resolve()),
+            '--serve-floor',
+            f'{executor_name}:{rate_hz}:{wake_rate_hz}',
+        ]
+    elif profile is not None:
         # cProfile on the process's CPU time, not the wall clock: on a loaded machine the wall
         # clock also counts the time the node waits for a core.
         command_line = [sys.executable, '-c', PROFILED.format(out=str(profile))]
     elif package is not None:
         env['PYTHONPATH'] = os.pathsep.join(filter(None, (str(package), env.get('PYTHONPATH'))))
         command_line = [sys.executable, '-m', 'mems_accel.ros.node']
-    process = subprocess.Popen(
-        [
-            *command_line,
+    if not floor:
+        command_line += [
             '--executor',
             executor_name,
             '--ros-args',
             '-p',
             f'output_rate_hz:={rate_hz}',
             '-p',
+            f'max_wake_rate_hz:={wake_rate_hz}',
+            '-p',
             'max_command_latency_s:=0.5',
             *(item for name in extra for item in ('-p', name)),
-        ],
+        ]
+    process = subprocess.Popen(
+        command_line,
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -241,6 +333,37 @@ def profile_row(rate_hz: float, seconds: float, top: int) -> int:
     return 0
 
 
+#: The rows of a plain run: each executor at 1, 2 and 5 kHz waking at most 1000 times a
+#: second, at 1 kHz waking 250 times, and the floor (rclpy and DDS without the model) at 1 kHz.
+DEFAULT_ROWS: Final = (
+    'events:1000,events:2000,events:5000,events:1000:250,'
+    'single:1000,single:2000,single:5000,single:1000:250,floor-events:1000,floor-single:1000'
+)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row to measure: a label, the executor, the output rate [Hz], the most wakes a
+    second [Hz], more node parameters, and whether it is the floor (:func:`serve_floor`)."""
+
+    label: str
+    executor: str
+    rate_hz: float
+    wake_rate_hz: float = MAX_WAKE_RATE_HZ
+    extra: tuple[str, ...] = ()
+    floor: bool = False
+
+    @classmethod
+    def parse(cls, spec: str) -> Row:
+        """``KIND:HZ[:WAKE_HZ]`` (KIND: events, single, floor-events, floor-single)."""
+        kind, rate, *wake = spec.split(':')
+        executor = kind.removeprefix('floor-')
+        if executor not in ('events', 'single') or len(wake) > 1:
+            raise SystemExit(f'bench_node: --rows: {spec!r} is not KIND:HZ[:WAKE_HZ]')
+        wake_hz = float(wake[0]) if wake else MAX_WAKE_RATE_HZ
+        return cls(kind, executor, float(rate), wake_hz, floor=kind != executor)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=8.0)
@@ -261,9 +384,15 @@ def main() -> int:
     parser.add_argument('--compare', type=Path, help='A/B: each row first with DIR/mems_accel')
     parser.add_argument('--write', type=Path, help='replace the marked block of this file')
     parser.add_argument(
-        '--rows', help='only these rows, e.g. events:1000,single:1000 (default: all six)'
+        '--rows',
+        help='only these rows, KIND:HZ[:WAKE_HZ] with KIND events, single, floor-events or '
+        'floor-single, e.g. events:1000,single:1000:250 (default: DEFAULT_ROWS)',
     )
+    parser.add_argument('--serve-floor', help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.serve_floor:
+        executor_name, rate, wake = args.serve_floor.split(':')
+        return serve_floor(executor_name, float(rate), float(wake))
     if args.profile:
         return profile_row(args.rate, args.seconds, args.profile)
     first = 'loop Hz' if args.loop else 'executor'
@@ -274,20 +403,20 @@ def main() -> int:
         f'{platform.python_version()}); load average before the run {load}; '
         f'{args.seconds:g} s per row.',
         '',
-        f'| {first} |{" code |" if args.compare else ""} requested Hz | received Hz | '
-        'CPU (1 core) | CPU us / sample | probe CPU | late samples | skipped | '
+        f'| {first} |{" code |" if args.compare else ""} requested Hz | wakes Hz | '
+        'received Hz | CPU (1 core) | CPU us / sample | probe CPU | late samples | skipped | '
         'latency median ms | p99 ms |',
-        f'| --- |{" --- |" if args.compare else ""}' + ' ---: |' * 9,
+        f'| --- |{" --- |" if args.compare else ""}' + ' ---: |' * 10,
     ]
     for line in lines:
         print(line, flush=True)
     if args.loop:
         cases = [
-            (
+            Row(
                 f'{loop:.0e}',
                 'events',
                 1000.0,
-                (
+                extra=(
                     'sense_topology:=differential',
                     'readout_mode:=force_feedback',
                     f'loop_rate_hz:={loop}',
@@ -296,21 +425,27 @@ def main() -> int:
             for loop in (2.5e5, 1e6, 2e6, 4e6)
         ]
     else:
-        cases = [
-            (name, name, rate, ())
-            for name in ('events', 'single')
-            for rate in (1000.0, 2000.0, MAX_OUTPUT_RATE_HZ)
-            if args.rows is None or f'{name}:{rate:.0f}' in args.rows.split(',')
-        ]
+        cases = [Row.parse(spec) for spec in (args.rows or DEFAULT_ROWS).split(',')]
     codes: list[tuple[str, Path | None]] = (
         [('before', args.compare), ('after', None)] if args.compare else [('', None)]
     )
-    for label, executor_name, rate, extra in cases:
+    for case in cases:
         for code, package in codes:
             domain = take_domain()
-            row = measure(executor_name, rate, args.seconds, domain, extra, package=package)
+            row = measure(
+                case.executor,
+                case.rate_hz,
+                args.seconds,
+                domain,
+                case.extra,
+                package=package,
+                wake_rate_hz=case.wake_rate_hz,
+                floor=case.floor,
+            )
+            wakes = 1e9 / wake_period_ns(case.rate_hz, case.wake_rate_hz)
             line = (
-                f'| {label} |{f" {code} |" if code else ""} {rate:.0f} | '
+                f'| {case.label} |{f" {code} |" if code else ""} {case.rate_hz:.0f} | '
+                f'{wakes:.0f} | '
                 f'{row["received_hz"]:.0f} | {100 * row["cpu_share"]:.0f} % | '
                 f'{row["cpu_us_per_sample"]:.0f} | {100 * row["probe_cpu_share"]:.0f} % | '
                 f'{100 * row["late_fraction"]:.1f} % | {row["skipped"]:.0f} | '

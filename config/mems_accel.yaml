@@ -86,6 +86,7 @@ mems_accel:
       electrode_area_m2: 0.0
     # The node
     output_rate_hz: 1000.0
+    max_wake_rate_hz: 1000.0          # lower: samples leave in blocks, less CPU per sample
     frame_id: imu_link                # the sensor frame (outputs; force_cmd)
     input_frame_id: ''                # frame accel_cmd / imu_truth must carry ('': any)
     max_command_latency_s: 0.005

@@ -740,6 +740,13 @@ MAX_DECIMATION_RATIO: Final = 1_000_000
 #: the events executor and a subscriber beside it (docs/benchmarks.md: 5 kHz at 75 % of a
 #: core, nothing skipped; 10 kHz fell behind). Offline tools take any rate (``replay --rate``).
 MAX_OUTPUT_RATE_HZ: Final = 5000.0
+#: The node wakes at most this often by default [Hz] (``max_wake_rate_hz``, the range's top):
+#: each wake of a faster grid samples its due stamps as one block, so the per-wake cost (the
+#: executor's timer and the clock's read) is paid once per 1 ms however high the output rate.
+MAX_WAKE_RATE_HZ: Final = 1000.0
+#: The lowest ``max_wake_rate_hz`` [Hz]: a wake period stays well inside the grid's catch-up
+#: bound (:data:`mems_accel.sensor.grid.MAX_CATCH_UP_S`, 0.25 s).
+MIN_WAKE_RATE_HZ: Final = 10.0
 
 _NODE: Final = (
     ParamSpec(
@@ -751,6 +758,17 @@ _NODE: Final = (
         runtime=True,
         description='rate of the displacement, capacitance and Imu samples (at most 5 kHz: '
         'what the node holds on one core; replay --rate takes any rate)',
+    ),
+    ParamSpec(
+        name='max_wake_rate_hz',
+        default=MAX_WAKE_RATE_HZ,
+        unit='Hz',
+        minimum=MIN_WAKE_RATE_HZ,
+        maximum=MAX_WAKE_RATE_HZ,
+        runtime=True,
+        description='the node wakes at most this often; each wake publishes every sample due '
+        'since the last, with its own stamp (lower: less CPU per sample, messages up to one '
+        'wake period later)',
     ),
     ParamSpec(
         name='frame_id',
@@ -1336,6 +1354,7 @@ class NodeSettings:
     """The live node's own parameters (not part of the sensor physics)."""
 
     output_rate_hz: float = 1000.0
+    max_wake_rate_hz: float = MAX_WAKE_RATE_HZ
     frame_id: str = 'imu_link'
     input_frame_id: str = ''
     max_command_latency_s: float = 0.005

@@ -9,9 +9,9 @@ Subscribes ``accel_cmd`` (AccelStamped), ``force_cmd`` (WrenchStamped) and ``imu
 1 Hz. Acceleration inputs are rotated into the sensor axes by ``mount_rpy_rad``. The physics
 is :class:`mems_accel.sensor.live.LiveSensor`.
 
-Timing: a timer wakes the node once per sample period, at most 1000 times a second
-(:data:`~mems_accel.sensor.grid.MAX_WAKE_RATE_HZ`); each wake publishes every grid instant up
-to the clock's now (above 1 kHz a block of them through
+Timing: a timer wakes the node once per sample period, at most ``max_wake_rate_hz`` times a
+second (default 1000, :data:`~mems_accel.config.params.MAX_WAKE_RATE_HZ`); each wake publishes
+every grid instant up to the clock's now (a faster grid's a block of them through
 :class:`~mems_accel.io.outputs.OutputStream`: the same samples, stamps and order as one
 wake per sample), so a late wake (rcl timers drop late ticks) delays messages but never
 changes or loses them. A clock that jumps back (a sim-time bag restarting) or a switch of
@@ -102,7 +102,10 @@ class SensorNode(ManagedNode):
         #: Worst electrostatic linearization error seen since the last report, per axis.
         self._worst_linearization = dict.fromkeys(self._axes, 0.0)
         #: Which stamps to sample next (and the late and skipped samples).
-        self.grid = SampleGrid(rate_hz=self._settings.output_rate_hz)
+        self.grid = SampleGrid(
+            rate_hz=self._settings.output_rate_hz,
+            wake_rate_hz=self._settings.max_wake_rate_hz,
+        )
         self._clock_resets = 0
         self._wrong_frame = 0
         #: The acceleration topics seen (a warning when both feed the one input).
@@ -167,7 +170,7 @@ class SensorNode(ManagedNode):
         self._prompt_timer = self.create_timer(REPORT_PROMPT_S, self._report_changes, clock=steady)
         x = self._axes['x'].oscillator
         output = (
-            f'one sample per input (waking at {self._settings.output_rate_hz:g} Hz)'
+            f'one sample per input (waking at {1e9 / self.grid.wake_ns:g} Hz)'
             if self._settings.output_mode == 'on_input'
             else f'{self._settings.output_rate_hz:g} Hz output'
         )
@@ -212,8 +215,10 @@ class SensorNode(ManagedNode):
         )
 
     def _period_s(self) -> float:
-        """The wake period [s]: one sample period, at least 1 ms (:func:`wake_period_ns`)."""
-        return wake_period_ns(self._settings.output_rate_hz) / 1e9
+        """The wake period [s]: one sample period, at least 1 / max_wake_rate_hz
+        (:func:`wake_period_ns`)."""
+        settings = self._settings
+        return wake_period_ns(settings.output_rate_hz, settings.max_wake_rate_hz) / 1e9
 
     def _command_budget_s(self) -> float:
         return COMMAND_BUDGET * self._period_s()
@@ -244,14 +249,20 @@ class SensorNode(ManagedNode):
                 self._stream.encoder = self._output_encoder(
                     settings.frame_id, self._live.covariance
                 )
-        if settings.output_rate_hz != self._settings.output_rate_hz:
+        old = self._settings
+        if (settings.output_rate_hz, settings.max_wake_rate_hz) != (
+            old.output_rate_hz,
+            old.max_wake_rate_hz,
+        ):
             self._settings = settings
             self.inbox.budget_s = self._command_budget_s()
             self.destroy_timer(self._tick_timer)
             self._tick_timer = self.create_timer(self._period_s(), self._on_tick)
             live = self._live
             self.grid.retime(
-                settings.output_rate_hz, None if live is None else live.last_sample_ns
+                settings.output_rate_hz,
+                None if live is None else live.last_sample_ns,
+                wake_rate_hz=settings.max_wake_rate_hz,
             )
         self._settings = settings
         if self._live is not None:

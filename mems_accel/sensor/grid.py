@@ -2,7 +2,8 @@
 
 At a fixed rate the samples lie on the grid ``k * period_ns`` of the node's clock
 (:func:`~mems_accel.motion.sampling.first_sample_ns`). The node wakes once per sample period,
-but at most :data:`MAX_WAKE_RATE_HZ` times a second (:attr:`SampleGrid.wake_ns`): above it each
+but at most ``max_wake_rate_hz`` times a second (default and top of its range
+:data:`~mems_accel.config.params.MAX_WAKE_RATE_HZ`; :attr:`SampleGrid.wake_ns`): above it each
 wake samples the stamps due since the last one as a block. A wake at ``now_ns`` samples every
 grid stamp up to it (:meth:`SampleGrid.due`): a late wake publishes the missed stamps late (a
 stamp at least one wake period before now, counted in :attr:`SampleGrid.late`), and one more
@@ -23,6 +24,8 @@ in :attr:`SampleGrid.skipped`). With
 >>> fast.start(1)
 >>> len(fast.due(1_000_000)), fast.late
 (10, 0)
+>>> SampleGrid(rate_hz=1000.0, wake_rate_hz=250.0).wake_ns  # 4 samples per wake
+4000000
 """
 
 from __future__ import annotations
@@ -31,22 +34,19 @@ import bisect
 import math
 from typing import Final
 
+from ..config.params import MAX_WAKE_RATE_HZ
 from ..motion.sampling import first_sample_ns, period_ns
 from .inbox import INBOX_COMMANDS
 
 #: At most this long a stretch of samples is published late in one wake [s]; beyond it the
 #: grid restarts at now and the samples in between are counted as skipped.
 MAX_CATCH_UP_S: Final = 0.25
-#: The node wakes at most this often [Hz]: each wake of a faster grid samples its due stamps
-#: as one block (its per-wake cost, the executor's timer and the clock's read, is then paid
-#: once per 1 ms however high the output rate).
-MAX_WAKE_RATE_HZ: Final = 1000.0
 
 
-def wake_period_ns(rate_hz: float) -> int:
-    """The node's wake period at output rate ``rate_hz``: one sample period, at least
-    ``1 / MAX_WAKE_RATE_HZ`` [int ns]."""
-    return max(period_ns(rate_hz), period_ns(MAX_WAKE_RATE_HZ))
+def wake_period_ns(rate_hz: float, wake_rate_hz: float = MAX_WAKE_RATE_HZ) -> int:
+    """The node's wake period at output rate ``rate_hz`` [Hz], waking at most ``wake_rate_hz``
+    [Hz] times a second: one sample period, at least ``1 / wake_rate_hz`` [int ns]."""
+    return max(period_ns(rate_hz), period_ns(wake_rate_hz))
 
 
 class SampleGrid:
@@ -56,16 +56,25 @@ class SampleGrid:
     ----------
     rate_hz
         The output rate [Hz].
+    wake_rate_hz
+        The most wakes a second [Hz] (``max_wake_rate_hz``).
     capacity
         ``on_input``: the most input stamps waiting for their sample (beyond it the oldest is
         skipped).
     """
 
-    def __init__(self, *, rate_hz: float, capacity: int = INBOX_COMMANDS) -> None:
+    def __init__(
+        self,
+        *,
+        rate_hz: float,
+        wake_rate_hz: float = MAX_WAKE_RATE_HZ,
+        capacity: int = INBOX_COMMANDS,
+    ) -> None:
         self.rate_hz = rate_hz
+        self.wake_rate_hz = wake_rate_hz
         self.period_ns = period_ns(rate_hz)
         #: The wake period (:func:`wake_period_ns`) [int ns].
-        self.wake_ns = wake_period_ns(rate_hz)
+        self.wake_ns = wake_period_ns(rate_hz, wake_rate_hz)
         self.capacity = capacity
         #: The next grid stamp to sample [int ns].
         self.next_ns = 0
@@ -89,11 +98,16 @@ class SampleGrid:
         """Active again: the grid goes on from now (the inactive span is not skipped)."""
         self.next_ns = first_sample_ns(max(now_ns, last_sample_ns + 1), self.period_ns)
 
-    def retime(self, rate_hz: float, last_sample_ns: int | None) -> None:
-        """A new rate: the grid from the first stamp of it after the last sample (if any)."""
+    def retime(
+        self, rate_hz: float, last_sample_ns: int | None, *, wake_rate_hz: float | None = None
+    ) -> None:
+        """A new rate (or wake rate, [Hz]; None: unchanged): the grid from the first stamp of it
+        after the last sample (if any)."""
         self.rate_hz = rate_hz
+        if wake_rate_hz is not None:
+            self.wake_rate_hz = wake_rate_hz
         self.period_ns = period_ns(rate_hz)
-        self.wake_ns = wake_period_ns(rate_hz)
+        self.wake_ns = wake_period_ns(rate_hz, self.wake_rate_hz)
         if last_sample_ns is not None:
             self.next_ns = first_sample_ns(last_sample_ns + 1, self.period_ns)
 

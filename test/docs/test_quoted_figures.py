@@ -36,12 +36,12 @@ from mems_accel.analysis.design import (
     topology_figures,
 )
 from mems_accel.analysis.runs import LOOP_SETTLED, MATCH_TOLERANCE
-from mems_accel.config.params import MAX_OUTPUT_RATE_HZ, SensorParams
+from mems_accel.config.params import MAX_OUTPUT_RATE_HZ, MAX_WAKE_RATE_HZ, SensorParams
 from mems_accel.constants import STANDARD_GRAVITY_MPS2
 from mems_accel.device import gas, geometry
 from mems_accel.device.model import AxisModel
 from mems_accel.readout import sigma_delta as sd
-from mems_accel.sensor.grid import MAX_CATCH_UP_S, MAX_WAKE_RATE_HZ
+from mems_accel.sensor.grid import MAX_CATCH_UP_S
 from mems_accel.sensor.health import LINEARIZATION_LIMIT
 
 LOOP = {'sense_topology': 'differential', 'readout_mode': 'force_feedback'}
@@ -595,7 +595,7 @@ def node_gravity() -> tuple[Quote, ...]:
 def node_wakes() -> tuple[Quote, ...]:
     """node.md's wake limit, catch-up bound and output rate range, from the constants."""
     return (
-        f'but at most {MAX_WAKE_RATE_HZ:.0f} times a second',
+        f'but at most `max_wake_rate_hz` times a second\n  (default {MAX_WAKE_RATE_HZ:.0f})',
         f'More than {MAX_CATCH_UP_S:g} s behind, the grid restarts at now',
         f'`output_rate_hz` stops at {MAX_OUTPUT_RATE_HZ / 1e3:g} kHz.',
     )

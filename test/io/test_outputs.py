@@ -11,10 +11,11 @@ import pytest
 from support import Recorder
 
 from mems_accel import Sensor
+from mems_accel.config.params import MAX_WAKE_RATE_HZ
 from mems_accel.io.messages import OutputEncoder, header_stamp_ns
 from mems_accel.io.outputs import OutputStream
 from mems_accel.readout.chain import Readout, ReadoutSettings
-from mems_accel.sensor.grid import MAX_WAKE_RATE_HZ, SampleGrid
+from mems_accel.sensor.grid import SampleGrid
 from mems_accel.sensor.live import LiveSensor
 
 T0 = 1_700_000_000_000_000_000

@@ -26,7 +26,7 @@ from ros_support import new_domain
 from sensor_msgs.msg import Temperature
 from support import Recorder
 
-from mems_accel.config.params import MAX_OUTPUT_RATE_HZ
+from mems_accel.config.params import MAX_OUTPUT_RATE_HZ, MAX_WAKE_RATE_HZ
 from mems_accel.io.messages import header_stamp_ns
 from mems_accel.ros.node import SensorNode
 
@@ -44,14 +44,18 @@ TEMPERATURES_MS = {7.0: 46.85, 11.0: 30.0}
 
 
 @contextmanager
-def sensor_node(rate_hz: float) -> Iterator[tuple[SensorNode, list[int]]]:
-    """A node at ``rate_hz`` whose clock reads the list's one entry [int ns]."""
+def sensor_node(
+    rate_hz: float, wake_rate_hz: float = MAX_WAKE_RATE_HZ
+) -> Iterator[tuple[SensorNode, list[int]]]:
+    """A node at ``rate_hz`` waking at most ``wake_rate_hz`` times a second, whose clock reads
+    the list's one entry [int ns]."""
     context = Context()
     rclpy.init(context=context, domain_id=new_domain())
     node = SensorNode(
         context=context,
         parameter_overrides=[
             Parameter('output_rate_hz', value=rate_hz),
+            Parameter('max_wake_rate_hz', value=wake_rate_hz),
             Parameter('readout_noise_mps2_per_rthz', value=1e-3),
             Parameter('brownian_noise', value=True),
             Parameter('noise_seed', value=7),
@@ -73,16 +77,22 @@ def accel(stamp_ns: int, x_mps2: float) -> bytes:
     return serialize_message(message)
 
 
-def run(rate_hz: float, wakes_ns: list[int]) -> tuple[list[tuple[str, bytes]], SensorNode]:
+def run(
+    rate_hz: float,
+    wakes_ns: list[int],
+    *,
+    commands_ms: dict[float, tuple[float, float]] = COMMANDS_MS,
+    wake_rate_hz: float = MAX_WAKE_RATE_HZ,
+) -> tuple[list[tuple[str, bytes]], SensorNode, int]:
     """Tick the node at ``wakes_ns`` (after one at T0 that starts the model); what it
-    published. Inputs arrive at their instants, after the wake there (or before the first
-    wake past them)."""
+    published, the node (destroyed) and its timer's period [int ns]. Inputs arrive at their
+    instants, after the wake there (or before the first wake past them)."""
     log: list[tuple[str, bytes]] = []
     inputs = sorted(
-        [(T0 + round(at * MS), 'accel', at) for at in COMMANDS_MS]
+        [(T0 + round(at * MS), 'accel', at) for at in commands_ms]
         + [(T0 + round(at * MS), 'temperature', at) for at in TEMPERATURES_MS]
     )
-    with sensor_node(rate_hz) as (node, clock):
+    with sensor_node(rate_hz, wake_rate_hz) as (node, clock):
         node._on_tick()  # the model and the grid start at T0
         recorders = [Recorder(topic, log) for topic in node._stream.encoder.topics]
         node._stream.publishers = tuple(recorders)
@@ -92,16 +102,16 @@ def run(rate_hz: float, wakes_ns: list[int]) -> tuple[list[tuple[str, bytes]], S
                 arrival, kind, at = inputs.pop(0)
                 clock[0] = arrival
                 if kind == 'accel':
-                    back_ms, x = COMMANDS_MS[at]
+                    back_ms, x = commands_ms[at]
                     accel_callback(accel(arrival - round(back_ms * MS), x))
                 else:
                     node._on_temperature(Temperature(temperature=TEMPERATURES_MS[at]))
             clock[0] = wake
             node._on_tick()
         assert not inputs
-        assert node.live is not None and node.live.counters.applied == len(COMMANDS_MS)
+        assert node.live is not None and node.live.counters.applied == len(commands_ms)
         assert node._params.temperature_k == pytest.approx(303.15)
-        return log, node
+        return log, node, node._tick_timer.timer_period_ns
 
 
 @pytest.mark.parametrize('rate_hz', [1000.0, 2000.0, MAX_OUTPUT_RATE_HZ])
@@ -109,8 +119,9 @@ def test_block_publishing_equals_one_wake_per_sample_bit_for_bit(rate_hz: float)
     period_ns = round(1e9 / rate_hz)
     end_ns = T0 + round(WAKES_MS[-1] * MS)
     samples = (end_ns - T0) // period_ns
-    want, single = run(rate_hz, [T0 + (k + 1) * period_ns for k in range(samples)])
-    got, blocks = run(rate_hz, [T0 + round(at * MS) for at in WAKES_MS])
+    want, single, _ = run(rate_hz, [T0 + (k + 1) * period_ns for k in range(samples)])
+    got, blocks, timer_ns = run(rate_hz, [T0 + round(at * MS) for at in WAKES_MS])
+    assert timer_ns == max(period_ns, MS)
     topics = len(blocks._stream.publishers)
     assert topics >= 2
     assert len(got) == len(want) == samples * topics
@@ -124,3 +135,57 @@ def test_block_publishing_equals_one_wake_per_sample_bit_for_bit(rate_hz: float)
     assert blocks.grid.late == late and blocks.grid.skipped == 0
     # a handle is entered once per wake, not once per message
     assert all(r.entered == len(WAKES_MS) for r in blocks._stream.publishers)
+
+
+#: Commands for the 4 ms wakes (arrival ms: stamped ms before, x acceleration): each arrives
+#: just after a wake both runs share, so both have published the same samples when it lands.
+QUARTER_COMMANDS_MS = {8.0: (2.0, 3.0), 12.0: (0.0, 1.5), 16.0: (0.5, -4.0)}
+
+
+def test_a_lower_wake_rate_publishes_each_wake_as_a_block_equal_to_one_wake_per_sample() -> None:
+    """max_wake_rate_hz 250 at 1 kHz: 4 samples per wake, one wake 1.5 ms late; the bytes,
+    stamps and order of one wake per sample, and late counted against the 4 ms wake."""
+    samples = 24
+    want, _, _ = run(
+        1000.0, [T0 + (k + 1) * MS for k in range(samples)], commands_ms=QUARTER_COMMANDS_MS
+    )
+    wakes_ms = [4, 8, 12, 16, 21.5, 24]
+    got, blocks, timer_ns = run(
+        1000.0,
+        [T0 + round(at * MS) for at in wakes_ms],
+        commands_ms=QUARTER_COMMANDS_MS,
+        wake_rate_hz=250.0,
+    )
+    assert blocks.grid.wake_ns == timer_ns == 4 * MS
+    topics = len(blocks._stream.publishers)
+    assert len(got) == len(want) == samples * topics
+    assert got == want
+    stamps = [header_stamp_ns(data) for topic, data in got if topic == got[0][0]]
+    assert stamps == [T0 + (k + 1) * MS for k in range(samples)]
+    # at 21.5 ms the stamp 17 ms was due at an earlier wake (17.5 ms is a wake period back)
+    assert blocks.grid.late == 1 and blocks.grid.skipped == 0
+    assert all(r.entered == len(wakes_ms) for r in blocks._stream.publishers)
+
+
+def test_max_wake_rate_hz_changes_at_runtime_without_moving_the_grid() -> None:
+    """Set while running: the timer and the grid's wake period follow, the stamps stay on the
+    1 kHz grid with none lost; out of range [10, 1000] Hz is refused and changes nothing."""
+    log: list[tuple[str, bytes]] = []
+    with sensor_node(1000.0) as (node, clock):
+        node._on_tick()
+        node._stream.publishers = tuple(Recorder(t, log) for t in node._stream.encoder.topics)
+        for k in range(1, 4):
+            clock[0] = T0 + k * MS
+            node._on_tick()
+        assert node._tick_timer.timer_period_ns == MS
+        result = node.set_parameters([Parameter('max_wake_rate_hz', value=100.0)])
+        assert result[0].successful
+        assert node._tick_timer.timer_period_ns == node.grid.wake_ns == 10 * MS
+        clock[0] = T0 + 13 * MS
+        node._on_tick()
+        for refused in (5.0, 2000.0):
+            result = node.set_parameters([Parameter('max_wake_rate_hz', value=refused)])
+            assert not result[0].successful and 'max_wake_rate_hz' in result[0].reason
+            assert node.grid.wake_ns == 10 * MS
+    stamps = [header_stamp_ns(data) for topic, data in log if topic == log[0][0]]
+    assert stamps == [T0 + k * MS for k in range(1, 14)]
