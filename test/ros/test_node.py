@@ -541,10 +541,18 @@ def test_only_a_differential_node_publishes_the_second_plate(domain: int) -> Non
             )
             accel.publish(message)
 
-            def moved() -> int:
-                return sum(1 for m in got['displacement'] if abs(m.vector.x) > 1e-9)
+            def moved_on_every_topic() -> bool:
+                """100 moved samples whose capacitances have come in too (each topic is
+                its own stream: on a loaded machine one may lag the others)."""
+                moved = {
+                    _ns(m.header.stamp) for m in got['displacement'] if abs(m.vector.x) > 1e-9
+                }
+                return len(moved) > 100 and all(
+                    len(moved.intersection(_ns(m.header.stamp) for m in got[topic])) > 100
+                    for topic in ('capacitance', 'capacitance_opposite')
+                )
 
-            assert probe.spin_until(lambda: moved() > 100, timeout=60.0)
+            assert probe.spin_until(moved_on_every_topic, timeout=60.0)
             assert probe.node.count_publishers('/two/capacitance_opposite') == 1
             assert probe.node.count_publishers('/one/capacitance_opposite') == 0
             names = dict(probe.node.get_topic_names_and_types())
