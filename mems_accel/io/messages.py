@@ -449,7 +449,7 @@ def vectors_from_cdr(
     return vectors
 
 
-def split_payloads(blob: bytes, size: int) -> list[memoryview]:
+def split_payloads(blob: bytes | memoryview, size: int) -> list[memoryview]:
     """The messages of :func:`encode_stamped` as zero-copy slices."""
     view = memoryview(blob)
     return [view[start : start + size] for start in range(0, len(blob), size)]
@@ -562,7 +562,7 @@ class OutputEncoder:
 
     def encode_many(
         self, stamps_ns: np.ndarray, readings: Readings
-    ) -> dict[str, tuple[bytes, int]]:
+    ) -> dict[str, tuple[memoryview, int]]:
         """CDR of N samples, row i of ``readings`` at ``stamps_ns[i]`` [int ns].
 
         Whole blocks at once, no loop over messages: each topic's N messages are one
@@ -571,7 +571,9 @@ class OutputEncoder:
         nanosec and the three values.
 
         Returns topic -> (the N messages' bytes, the size of one); :func:`split_payloads`
-        cuts them apart.
+        cuts them apart. The bytes are a read-only view of the array, not a ``bytes`` copy:
+        the copy (into fresh pages of a new object) cost 80 % of the encoding
+        (docs/benchmarks.md, Replay).
         """
         sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), NS_PER_S)
         payloads = {}
@@ -582,7 +584,8 @@ class OutputEncoder:
             rows[:, 4:8].view('<i4')[:, 0] = sec
             rows[:, 8:12].view('<u4')[:, 0] = nanosec
             rows[:, values_at : values_at + 24].view('<f8')[:] = getattr(readings, field)
-            payloads[topic] = (rows.tobytes(), template.size)
+            rows.flags.writeable = False
+            payloads[topic] = (rows.reshape(-1).data, template.size)
         return payloads
 
 

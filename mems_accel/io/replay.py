@@ -585,7 +585,7 @@ class OutputSource:
 
     def encoded(
         self, chunks: Iterable[IntArray]
-    ) -> Generator[tuple[IntArray, list[tuple[IntArray, dict[str, tuple[bytes, int]]]]]]:
+    ) -> Generator[tuple[IntArray, list[tuple[IntArray, dict[str, tuple[memoryview, int]]]]]]:
         """Per chunk of output stamps, its parts (:meth:`parts`) with their CDR: topic ->
         (the part's messages end to end, the size of one)
         (:meth:`~mems_accel.io.messages.OutputEncoder.encode_many`)."""
@@ -753,7 +753,9 @@ class ReplayWriter:
             self.bag.write(self.name[topic], stamp, data)
             self._next += 1
 
-    def outputs(self, stamps: IntArray, encoded: Mapping[str, tuple[bytes, int]]) -> None:
+    def outputs(
+        self, stamps: IntArray, encoded: Mapping[str, tuple[bytes | memoryview, int]]
+    ) -> None:
         """One block of encoded outputs (:meth:`OutputSource.encoded`), written with
         :meth:`BagWriter.write_block`."""
         for topic, (blob, size) in encoded.items():

@@ -11,6 +11,7 @@ record.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import signal
@@ -35,7 +36,8 @@ from rosbags.typesys import Stores, get_typestore
 from support import indexed_messages
 
 from mems_accel.config.params import NodeSettings, SensorParams
-from mems_accel.io.bags import TYPESTORE, BagError, BagReader, BagWriter
+from mems_accel.io.bags import TYPESTORE, BagError, BagReader, BagWriter, storage
+from mems_accel.io.bags.mcap_blocks import BlockMcapWriter
 from mems_accel.io.bags.storage import _signals_held
 from mems_accel.io.messages import OUTPUT_TYPES, OutputEncoder, output_types
 from mems_accel.io.replay import replay
@@ -73,21 +75,26 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         ('rosbags', {'compiled': False}),
         ('zstd', {'compression': 'zstd'}),
         ('lz4', {'compression': 'lz4'}),
+        ('lz4_exact', {'compression': 'lz4'}),
         ('none', {'compression': 'none'}),
         ('fox_zstd', {'compression': 'zstd', 'engine': 'foxglove'}),
         ('fox_lz4', {'compression': 'lz4', 'engine': 'foxglove'}),
         ('fox_none', {'compression': 'none', 'engine': 'foxglove'}),
     ):
         made[name] = work / name
-        replay(
-            source,
-            made[name],
-            params=SensorParams(),
-            settings=NodeSettings(),
-            rate_hz=2e5,
-            namespace='/imu1',
-            **options,  # type: ignore[arg-type]
-        )
+        with pytest.MonkeyPatch.context() as patch:
+            if name == 'lz4_exact':  # the block writer's lz4 frames as mcap-rust's
+                exact = functools.partial(BlockMcapWriter, exact_lz4=True)
+                patch.setattr(storage, 'BlockMcapWriter', exact)
+            replay(
+                source,
+                made[name],
+                params=SensorParams(),
+                settings=NodeSettings(),
+                rate_hz=2e5,
+                namespace='/imu1',
+                **options,  # type: ignore[arg-type]
+            )
     return made
 
 
@@ -202,26 +209,36 @@ def _offsetless(record: Any) -> Any:
     return record
 
 
-@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+#: The FLG byte of an lz4 frame (its fifth byte): version 01, then block independence (0x20)
+#: and content checksum (0x04) set or not.
+LZ4_FLAGS = {'lz4': 0x40 | 0x20, 'lz4_exact': 0x40 | 0x04}
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'lz4_exact', 'none'])
 def test_the_block_writer_frames_and_indexes_as_foxglove_sdk(
     bags: dict[str, Path], compression: str
 ) -> None:
     """Record by record the file foxglove-sdk writes, but for the header's library, the file
-    name in the rosbag2 metadata and so the offsets; lz4 and uncompressed chunks byte for byte,
-    zstd chunks the same records (another zstd build). Every offset and CRC is checked."""
-    new_path, old_path = (bags[n] / f'{n}.mcap' for n in (compression, f'fox_{compression}'))
+    name in the rosbag2 metadata and so the offsets; every chunk's records byte for byte
+    (decompressed), and its compressed bytes too uncompressed and with ``exact_lz4``; by
+    default the lz4 frames have independent blocks and no content checksum, zstd is another
+    build. Every offset and CRC is checked."""
+    reference = f'fox_{compression.removesuffix("_exact")}'
+    new_path, old_path = (bags[n] / f'{n}.mcap' for n in (compression, reference))
     new, old = _records(new_path), _records(old_path)
     assert len(new) == len(old) and sum(isinstance(r, tuple) for r in new) >= 2
     for mine, theirs in zip(new, old, strict=True):
         if isinstance(mine, tuple):
             assert mine[:2] == theirs[:2]  # the chunk's times, compression and records
-            if compression != 'zstd':
+            if compression in ('none', 'lz4_exact'):
                 assert mine[2] == theirs[2]
+            if compression.startswith('lz4'):
+                assert (mine[2][4], theirs[2][4]) == (LZ4_FLAGS[compression], 0x44)
         elif isinstance(mine, Header):
             assert (mine.profile, theirs.profile) == ('ros2', 'ros2')
             assert mine.library == 'mems_accel' and 'foxglove' in theirs.library
         elif isinstance(mine, Metadata):
-            text = theirs.metadata['serialized_metadata'].replace(f'fox_{compression}.', '')
+            text = theirs.metadata['serialized_metadata'].replace(f'{reference}.', '')
             assert mine.metadata['serialized_metadata'].replace(f'{compression}.', '') == text
         else:
             assert _offsetless(mine) == _offsetless(theirs)
@@ -230,8 +247,9 @@ def test_the_block_writer_frames_and_indexes_as_foxglove_sdk(
 
 
 def test_the_block_writer_cuts_mixed_messages_into_chunks_as_foxglove_sdk(tmp_path: Path) -> None:
-    """Messages one at a time, runs of several sizes, blocks that span chunks, three topics
-    interleaved (one declared and never written): the same records as foxglove-sdk's."""
+    """Messages one at a time (one larger than a chunk), runs of several sizes, blocks that
+    span chunks, three topics interleaved (one declared and never written): the same records
+    as foxglove-sdk's."""
     rng = np.random.default_rng(7)
     made = {}
     for engine in ('blocks', 'foxglove'):
@@ -250,8 +268,8 @@ def test_the_block_writer_cuts_mixed_messages_into_chunks_as_foxglove_sdk(tmp_pa
                 if sizes is not None:
                     payloads = [rng.bytes(int(n)) for n in sizes]
                     bag.write_many(topic, stamps.tolist(), payloads)
-                elif step % 4 == 1:
-                    bag.write(topic, int(stamps[0]), rng.bytes(100))
+                elif step % 4 == 1:  # once a message larger than a chunk's buffer
+                    bag.write(topic, int(stamps[0]), rng.bytes(1_200_000 if step == 21 else 100))
                 else:
                     size = int(rng.integers(20, 600))
                     bag.write_block(topic, stamps, rng.bytes(size * count), size)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Final
 
@@ -43,6 +43,11 @@ MESSAGE_HEAD: Final = 1 + 8 + 2 + 4 + 8 + 8
 COMPRESSION_NAMES: Final[dict[Compression, str]] = {'zstd': 'zstd', 'lz4': 'lz4', 'none': ''}
 #: mcap-rust's levels: zstd 3 (its default), lz4 0 (fast).
 ZSTD_LEVEL: Final = 3
+#: Whether the lz4 frames' blocks refer to the previous block (mcap-rust's do). Independent
+#: blocks compress faster and hardly worse (docs/benchmarks.md, Replay); the frame stays valid.
+LZ4_BLOCK_LINKED: Final = False
+#: Bytes the chunk buffer starts with beyond ``chunk_bytes`` (it grows for a larger message).
+_SPARE: Final = 2**16
 
 
 def _string(text: str) -> bytes:
@@ -59,10 +64,21 @@ def _record(opcode: int, body: bytes) -> bytes:
     return struct.pack('<BQ', opcode, len(body)) + body
 
 
-def _compressor(compression: Compression) -> Callable[[bytes], bytes]:
+def _compressor(
+    compression: Compression, *, exact_lz4: bool = False
+) -> Callable[[memoryview], bytes | memoryview]:
+    """The chunk compressor; ``'none'`` gives the data back as it is (a view, not a copy)."""
     if compression == 'lz4':
-        return lambda data: bytes(
-            lz4.frame.compress(data, compression_level=0, content_checksum=True, store_size=False)
+        if exact_lz4:
+            return lambda data: lz4.frame.compress(
+                data, compression_level=0, content_checksum=True, store_size=False
+            )
+        return lambda data: lz4.frame.compress(
+            data,
+            compression_level=0,
+            content_checksum=False,
+            block_linked=LZ4_BLOCK_LINKED,
+            store_size=False,
         )
     if compression == 'zstd':
         return zstandard.ZstdCompressor(level=ZSTD_LEVEL, write_content_size=False).compress
@@ -92,21 +108,42 @@ class _Channel:
         return _record(_CHANNEL, body + _string(self.encoding) + _map(self.metadata))
 
 
-@dataclass
 class _Chunk:
-    """The open chunk: its records (uncompressed), size, time bounds, index per channel."""
+    """The open chunk: its records (uncompressed) in one buffer, reused from chunk to chunk
+    (fresh pages cost more than the copy into them), its time bounds, index per channel."""
 
-    records: list[bytes | memoryview] = field(default_factory=list)
-    size: int = 0
-    start_ns: int = -1
-    end_ns: int = -1
-    #: channel id -> blocks of (log time, offset) rows [uint64]
-    index: dict[int, list[np.ndarray]] = field(default_factory=dict)
+    def __init__(self, capacity: int) -> None:
+        self.buffer = np.empty(capacity, dtype=np.uint8)
+        self.size = 0
+        self.start_ns = -1
+        self.end_ns = -1
+        #: channel id -> blocks of (log time, offset) rows [uint64]
+        self.index: dict[int, list[np.ndarray]] = {}
 
-    def add(self, data: bytes | memoryview) -> None:
-        """Append records (bytes, or a flat byte view of an array: joined without a copy)."""
-        self.records.append(data)
-        self.size += len(data)
+    def reserve(self, count: int) -> np.ndarray:
+        """The next ``count`` bytes of the chunk, to be filled (the buffer grows if needed)."""
+        end = self.size + count
+        if end > self.buffer.size:
+            grown = np.empty(max(end, 2 * self.buffer.size), dtype=np.uint8)
+            grown[: self.size] = self.buffer[: self.size]
+            self.buffer = grown
+        view = self.buffer[self.size : end]
+        self.size = end
+        return view
+
+    def add(self, data: bytes) -> None:
+        """Append records."""
+        self.reserve(len(data))[:] = np.frombuffer(data, dtype=np.uint8)
+
+    def data(self) -> memoryview:
+        """The records so far (a view of the buffer: valid until :meth:`clear`)."""
+        return self.buffer[: self.size].data
+
+    def clear(self) -> None:
+        """Empty, for the next chunk (the buffer stays)."""
+        self.size = 0
+        self.start_ns = self.end_ns = -1
+        self.index = {}
 
 
 class BlockMcapWriter:
@@ -122,6 +159,11 @@ class BlockMcapWriter:
         The header's ``library``.
     chunk_bytes
         A message goes into the open chunk while it holds at most this many bytes [bytes].
+    exact_lz4
+        lz4 frames as mcap-rust writes them (content checksum, linked blocks): the chunks
+        are then foxglove-sdk's byte for byte. By default the frames have no content
+        checksum (the chunk record's CRC covers the same bytes) and independent blocks,
+        which compress faster (docs/benchmarks.md, Replay).
 
     Raises
     ------
@@ -136,9 +178,10 @@ class BlockMcapWriter:
         compression: Compression,
         library: str,
         chunk_bytes: int = CHUNK_BYTES,
+        exact_lz4: bool = False,
     ) -> None:
         self._file: BinaryIO = path.open('xb')
-        self._compress = _compressor(compression)
+        self._compress = _compressor(compression, exact_lz4=exact_lz4)
         self._compression = COMPRESSION_NAMES[compression]
         self._chunk_bytes = chunk_bytes
         self._position = 0
@@ -149,14 +192,14 @@ class BlockMcapWriter:
         self._channels: dict[int, _Channel] = {}  # id -> channel, as written
         self._sequence: dict[int, int] = {}
         self._counts: dict[int, int] = {}
-        self._chunk = _Chunk()
+        self._chunk = _Chunk(chunk_bytes + _SPARE)
         self._chunk_indexes: list[bytes] = []
         self._metadata_indexes: list[bytes] = []
         self._start_ns = -1
         self._end_ns = -1
         self._emit(MAGIC + _record(_HEADER, _string('ros2') + _string(library)))
 
-    def _emit(self, data: bytes) -> None:
+    def _emit(self, data: bytes | memoryview) -> None:
         self._file.write(data)
         self._crc = zlib.crc32(data, self._crc)
         self._position += len(data)
@@ -227,7 +270,9 @@ class BlockMcapWriter:
     def _block_of(self, handle: int, times: list[int], run: list[bytes]) -> None:
         self.write_block(handle, np.array(times, dtype=np.int64), b''.join(run), len(run[0]))
 
-    def write_block(self, handle: int, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, handle: int, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """``stamps_ns.size`` messages of ``size`` bytes each, laid end to end in ``blob``."""
         count = int(stamps_ns.size)
         if not count:
@@ -236,21 +281,20 @@ class BlockMcapWriter:
         data = np.frombuffer(blob, dtype=np.uint8).reshape(count, size)
         stamps = np.asarray(stamps_ns, dtype=np.int64)
         record = MESSAGE_HEAD + size
-        head = np.zeros(MESSAGE_HEAD, dtype=np.uint8)
-        head[0] = _MESSAGE
-        head[1:11] = np.frombuffer(struct.pack('<QH', record - 9, channel_id), np.uint8)
+        head = np.frombuffer(struct.pack('<BQH', _MESSAGE, record - 9, channel_id), np.uint8)
+        chunk = self._chunk
         done = 0
         while done < count:
-            chunk = self._chunk
             if chunk.size > self._chunk_bytes:
                 self._finish_chunk()
-                chunk = self._chunk
             # Message k of the rest goes in while the chunk holds <= chunk_bytes before it.
             room = (self._chunk_bytes - chunk.size) // record + 1
             take = min(room, count - done)
             part = slice(done, done + take)
-            rows = np.empty((take, record), dtype=np.uint8)
-            rows[:, :MESSAGE_HEAD] = head
+            start = chunk.size
+            # The records are built in the chunk's buffer: no copy of them is made.
+            rows = chunk.reserve(take * record).reshape(take, record)
+            rows[:, : head.size] = head
             sequence = self._sequence[channel_id]
             rows[:, 11:15].view('<u4')[:, 0] = np.arange(
                 sequence + 1, sequence + 1 + take, dtype=np.uint32
@@ -261,12 +305,11 @@ class BlockMcapWriter:
             rows[:, MESSAGE_HEAD:] = data[part]
             entries = np.empty((take, 2), dtype='<u8')
             entries[:, 0] = stamps[part]
-            entries[:, 1] = chunk.size + record * np.arange(take, dtype=np.uint64)
+            entries[:, 1] = start + record * np.arange(take, dtype=np.uint64)
             chunk.index.setdefault(channel_id, []).append(entries)
             first, last = int(stamps[part].min()), int(stamps[part].max())
             chunk.start_ns = first if chunk.start_ns < 0 else min(chunk.start_ns, first)
             chunk.end_ns = max(chunk.end_ns, last)
-            chunk.add(rows.reshape(-1).data)
             self._sequence[channel_id] = sequence + take
             self._counts[channel_id] += take
             done += take
@@ -277,10 +320,9 @@ class BlockMcapWriter:
     def _finish_chunk(self) -> None:
         """Compress and write the open chunk and its message indexes (if it holds anything)."""
         chunk = self._chunk
-        if not chunk.records:
+        if not chunk.size:
             return
-        self._chunk = _Chunk()
-        data = b''.join(chunk.records)
+        data = chunk.data()
         compressed = self._compress(data)
         start = self._position
         start_ns, end_ns = max(chunk.start_ns, 0), max(chunk.end_ns, 0)
@@ -301,6 +343,7 @@ class BlockMcapWriter:
         body += struct.pack('<Q', self._position - index_start) + _string(self._compression)
         body += struct.pack('<QQ', len(compressed), len(data))
         self._chunk_indexes.append(_record(_CHUNK_INDEX, body))
+        chunk.clear()
 
     def write_metadata(self, name: str, metadata: Mapping[str, str]) -> None:
         """A metadata record (outside chunks), indexed in the summary."""

@@ -210,7 +210,9 @@ class _Rosbag2Writer(Writer):
         for stamp, data in zip(stamps_ns, payloads, strict=True):
             write(connection, stamp, data)
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """Write ``stamps_ns.size`` messages of ``size`` bytes laid end to end in ``blob``
         (views of it, no copy)."""
         view = memoryview(blob)
@@ -438,11 +440,15 @@ class _CompiledMcapStorage:
                 deque(map(log, islice(messages, len(batch)), batch), maxlen=0)
             self.file.check()
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """``stamps_ns.size`` messages of ``size`` bytes laid end to end in ``blob``: each a
-        bytes copy cut in C, then :meth:`write_many`."""
-        ends = range(size, len(blob) + size, size)
-        cut = map(blob.__getitem__, map(slice, range(0, len(blob), size), ends))
+        bytes copy cut in C (from ``bytes`` of the blob: the writer takes no views), then
+        :meth:`write_many`."""
+        whole = bytes(blob)
+        ends = range(size, len(whole) + size, size)
+        cut = map(whole.__getitem__, map(slice, range(0, len(whole), size), ends))
         self.write_many(connection, stamps_ns.tolist(), cut)
 
     def close(self, version: int, metadata: str) -> None:
@@ -506,7 +512,9 @@ class _BlockMcapStorage:
     ) -> None:
         self._writer.write_many(self._channels[connection.id], stamps_ns, map(bytes, payloads))
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         self._writer.write_block(self._channels[connection.id], stamps_ns, blob, size)
 
     def close(self, version: int, metadata: str) -> None:
@@ -561,7 +569,9 @@ class _CompiledRosbag2Writer(_Rosbag2Writer):
         self._fast.write_many(connection, stamps.tolist(), blocks)
         self._count(connection, stamps)
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """As :meth:`_Rosbag2Writer.write_block`, by the storage: one array (blocks), or each
         message a bytes copy cut in C (foxglove)."""
         self._fast.write_block(connection, stamps_ns, blob, size)

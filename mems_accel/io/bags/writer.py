@@ -166,7 +166,9 @@ class BagWriter:
         except _STORAGE_ERRORS as error:
             raise self._cannot_write(error) from None
 
-    def write_block(self, topic: str, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, topic: str, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """Write ``stamps_ns.size`` messages of ``size`` bytes each, laid end to end in ``blob``.
 
         What :meth:`~mems_accel.io.messages.OutputEncoder.encode_many` makes: message i is
