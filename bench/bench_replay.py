@@ -6,9 +6,10 @@ imu/data_raw):
 
 - simulate: the exact model alone (three axes, vectorized, no bag);
 - encode: the bulk CDR encoding of the three messages (``OutputEncoder.encode_many``);
-- compress: lz4 and zstd of the same bytes as 1 MiB pieces, and whether each binding releases
-  the GIL (a Python loop's speed in the main thread while another thread compresses, against
-  its speed alone: near 1 released, near 0 held);
+- compress: lz4 (the frames mcap-rust writes, and the block writer's: no content checksum,
+  independent blocks), zstd and crc32 of the same bytes as 1 MiB pieces, and whether each
+  releases the GIL (a Python loop's speed in the main thread while another thread
+  compresses, against its speed alone: near 1 released, near 0 held);
 - write: the already-encoded messages into a bag, by rosbags' writer (mcap, sqlite3), by
   foxglove-sdk's compiled writer (a call per message: the old path) and by the block writer
   (chunks built whole with numpy: the new path), each chunk compression; and the limit: the
@@ -43,7 +44,6 @@ import zlib
 from collections.abc import Callable
 from pathlib import Path
 
-import lz4.frame
 import numpy as np
 import zstandard
 
@@ -51,6 +51,7 @@ from mems_accel import Sensor
 from mems_accel.config.params import NodeSettings, SensorParams
 from mems_accel.constants import AXES
 from mems_accel.io.bags import BagWriter
+from mems_accel.io.bags.mcap_blocks import _compressor
 from mems_accel.io.messages import OutputEncoder, output_types
 from mems_accel.io.replay import CHUNK, grid, prepare, read_commands, replay
 from mems_accel.readout.chain import Readings
@@ -139,7 +140,10 @@ def main(argv: list[str] | None = None) -> int:
         data = b''.join(blob for block in payloads for blob, _ in block.values())
         pieces = [data[i : i + 2**20] for i in range(0, len(data), 2**20)]
         codecs: dict[str, Callable[[bytes], object]] = {
-            'lz4': lambda piece: lz4.frame.compress(piece, compression_level=0),
+            'lz4 as mcap-rust (content checksum, linked blocks)': _compressor(
+                'lz4', exact_lz4=True
+            ),
+            'lz4 as the block writer (no checksum, independent blocks)': _compressor('lz4'),
             'zstd': zstandard.ZstdCompressor(level=3).compress,
             'crc32': zlib.crc32,
         }

@@ -13,8 +13,13 @@ summary's CRC.
 A block of messages of one size (what :meth:`~mems_accel.io.messages.OutputEncoder.encode_many`
 makes) costs no Python per message: its message records are the rows of one ``uint8`` array
 (opcode, length, channel id, sequence, log and publish time, then the data, as column views),
-and its index entries two ``uint64`` columns. Compression (lz4 frames, zstd) and the file
-writes release the GIL, so a thread can simulate and encode the next block meanwhile.
+and its index entries two ``uint64`` columns, built in place in one chunk buffer that every
+chunk reuses. Compression (lz4 frames, zstd), crc32 and the file writes release the GIL, so a
+thread can simulate and encode the next block meanwhile.
+
+The lz4 chunks differ from mcap-rust's in the frame only: no content checksum (the chunk
+record's CRC covers the same bytes) and independent blocks, unless ``exact_lz4``; the records
+inside are the same bytes.
 """
 
 from __future__ import annotations
@@ -66,7 +71,7 @@ def _record(opcode: int, body: bytes) -> bytes:
 
 def _compressor(
     compression: Compression, *, exact_lz4: bool = False
-) -> Callable[[memoryview], bytes | memoryview]:
+) -> Callable[[bytes | memoryview], bytes | memoryview]:
     """The chunk compressor; ``'none'`` gives the data back as it is (a view, not a copy)."""
     if compression == 'lz4':
         if exact_lz4:
