@@ -196,6 +196,9 @@ def test_sample_and_block_cdr_equal_the_reference_serializer(name: str) -> None:
     encoder = case.encoder()
     bulk = encoder.encode_many(case.stamps, case.block)
     assert list(bulk) == list(output_types(case.topology, readout_mode=case.mode))
+    for blob, size in bulk.values():  # a view of the rows, not a copy: read-only, flat
+        assert isinstance(blob, memoryview) and blob.readonly and blob.format == 'B'
+        assert len(blob) == size * case.stamps.size
     for i, sample in enumerate(case.samples):
         single = encoder.encode(sample)
         assert list(single) == list(bulk) == list(encoder.topics)
