@@ -87,7 +87,7 @@ MESSAGE_BYTES: Final[dict[Storage, dict[str, float]]] = {
 #: above; noise in the outputs compresses less: up to 1.45 x these, docs/tools.md).
 COMPRESSION_RATIO: Final[dict[Compression, dict[str, float]]] = {
     'none': {'geometry_msgs/msg/Vector3Stamped': 1.0, 'sensor_msgs/msg/Imu': 1.0},
-    'lz4': {'geometry_msgs/msg/Vector3Stamped': 0.469, 'sensor_msgs/msg/Imu': 0.130},
+    'lz4': {'geometry_msgs/msg/Vector3Stamped': 0.461, 'sensor_msgs/msg/Imu': 0.128},
     'zstd': {'geometry_msgs/msg/Vector3Stamped': 0.351, 'sensor_msgs/msg/Imu': 0.097},
 }
 
