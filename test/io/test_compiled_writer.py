@@ -318,6 +318,9 @@ def _check_offsets_and_crcs(path: Path) -> None:
 @pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
 def test_rosbag2_conventions_record_by_record(bags: dict[str, Path], compression: str) -> None:
     bag = bags[compression]
+    for made in (bag, bags['rosbags']):  # written by libyaml's emitter: PyYAML's own text
+        text = (made / 'metadata.yaml').read_text()
+        assert text == yaml.dump(yaml.safe_load(text), Dumper=yaml.SafeDumper)
     metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
     old = yaml.safe_load((bags['rosbags'] / 'metadata.yaml').read_text())
     info, old_info = metadata['rosbag2_bagfile_information'], old['rosbag2_bagfile_information']
@@ -356,7 +359,9 @@ def test_rosbag2_conventions_record_by_record(bags: dict[str, Path], compression
         assert chunk.message_index_offsets
     # The rosbag2 metadata record: what metadata.yaml holds, as rosbag2 serializes it.
     (record,) = [r for r in records if r.name == 'rosbag2']
-    assert yaml.safe_load(record.metadata['serialized_metadata']) == full_info
+    serialized = record.metadata['serialized_metadata']
+    assert yaml.safe_load(serialized) == full_info
+    assert serialized == yaml.dump(full_info, Dumper=yaml.SafeDumper).strip()
 
 
 def test_compression_sizes_order(bags: dict[str, Path]) -> None:

@@ -44,6 +44,17 @@ from .common import (
 from .mcap_blocks import BlockMcapWriter
 
 
+#: libyaml's emitter where PyYAML has it: the text of PyYAML's own (``yaml.safe_dump``), 6x
+#: faster; the two dumps of a bag's close were a third of a short replay's fixed cost
+#: (docs/benchmarks.md, Replay).
+_DUMPER: Final[Any] = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+def _dump(data: object) -> str:
+    """``yaml.safe_dump(data)``, by :data:`_DUMPER`."""
+    return str(yaml.dump(data, Dumper=_DUMPER))
+
+
 class _McapStorage(McapWriter):
     """rosbags' MCAP storage, with rosbag2 Jazzy's channel metadata, and checkpoints.
 
@@ -186,13 +197,13 @@ class _Rosbag2Writer(Writer):
     def checkpoint(self) -> None:
         """Make the bag so far readable as it is (data flushed, metadata.yaml up to date)."""
         assert isinstance(self.storage, (_McapStorage, _Sqlite3Storage))
-        self.storage.checkpoint(yaml.safe_dump(self._info()).strip())
+        self.storage.checkpoint(_dump(self._info()).strip())
         self._write_metadata()
 
     def close(self) -> None:
         """Finish the storage (MCAP: summary and footer) and write the final metadata."""
         assert self.storage is not None
-        self.storage.close(self.version, yaml.safe_dump(self._info()).strip())
+        self.storage.close(self.version, _dump(self._info()).strip())
         self.storage = None
         self._write_metadata()
 
@@ -221,7 +232,7 @@ class _Rosbag2Writer(Writer):
 
     def _write_metadata(self) -> None:
         """metadata.yaml for the messages counted so far, replaced atomically."""
-        text = yaml.safe_dump({'rosbag2_bagfile_information': self._info()})
+        text = _dump({'rosbag2_bagfile_information': self._info()})
         temporary = self.metapath.with_suffix('.yaml.tmp')
         try:
             temporary.write_text(text, 'utf-8')
