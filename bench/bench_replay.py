@@ -1,11 +1,11 @@
 """Benchmark: replay throughput and memory, the MCAP writers against each other.
 
 One run, one machine, side by side. A step scenario bag is replayed at 1 MHz; the tables give
-output samples per second (each sample is three messages: displacement, capacitance,
-imu/data_raw):
+output samples per second (each sample is four messages: displacement, capacitance,
+imu/data_raw, delta_velocity):
 
 - simulate: the exact model alone (three axes, vectorized, no bag);
-- encode: the bulk CDR encoding of the three messages (``OutputEncoder.encode_many``);
+- encode: the bulk CDR encoding of the four messages (``OutputEncoder.encode_many``);
 - compress: lz4 (the frames mcap-rust writes, and the block writer's: no content checksum,
   independent blocks), zstd and crc32 of the same bytes as 1 MiB pieces, and whether each
   releases the GIL (a Python loop's speed in the main thread while another thread
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         clock = Clock()
         for sl in blocks:
             payloads.append(encoder.encode_many(stamps[sl], Readings(x[sl], x[sl], x[sl])))
-        rows.append(('encode CDR (3 messages)', *clock.per(n)))
+        rows.append(('encode CDR (4 messages)', *clock.per(n)))
 
         data = b''.join(blob for block in payloads for blob, _ in block.values())
         pieces = [data[i : i + 2**20] for i in range(0, len(data), 2**20)]
