@@ -297,7 +297,7 @@ class BlockMcapWriter:
             take = min(room, count - done)
             part = slice(done, done + take)
             start = chunk.size
-            # The records are built in the chunk's buffer: no copy of them is made.
+            # The records are built in place in the chunk's buffer (the payloads copied once).
             rows = chunk.reserve(take * record).reshape(take, record)
             rows[:, : head.size] = head
             sequence = self._sequence[channel_id]

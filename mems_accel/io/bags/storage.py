@@ -44,7 +44,7 @@ from .common import (
 from .mcap_blocks import BlockMcapWriter
 
 #: libyaml's emitter where PyYAML has it: the text of PyYAML's own (``yaml.safe_dump``), 6x
-#: faster; the two dumps of a bag's close were a third of a short replay's fixed cost
+#: faster; the two dumps of a bag's close were a fifth of a short replay's fixed cost
 #: (docs/benchmarks.md, Replay).
 _DUMPER: Final[Any] = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
