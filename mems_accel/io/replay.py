@@ -87,7 +87,7 @@ MESSAGE_BYTES: Final[dict[Storage, dict[str, float]]] = {
 #: above; noise in the outputs compresses less: up to 1.45 x these, docs/tools.md).
 COMPRESSION_RATIO: Final[dict[Compression, dict[str, float]]] = {
     'none': {'geometry_msgs/msg/Vector3Stamped': 1.0, 'sensor_msgs/msg/Imu': 1.0},
-    'lz4': {'geometry_msgs/msg/Vector3Stamped': 0.469, 'sensor_msgs/msg/Imu': 0.130},
+    'lz4': {'geometry_msgs/msg/Vector3Stamped': 0.461, 'sensor_msgs/msg/Imu': 0.128},
     'zstd': {'geometry_msgs/msg/Vector3Stamped': 0.351, 'sensor_msgs/msg/Imu': 0.097},
 }
 
@@ -585,7 +585,7 @@ class OutputSource:
 
     def encoded(
         self, chunks: Iterable[IntArray]
-    ) -> Generator[tuple[IntArray, list[tuple[IntArray, dict[str, tuple[bytes, int]]]]]]:
+    ) -> Generator[tuple[IntArray, list[tuple[IntArray, dict[str, tuple[memoryview, int]]]]]]:
         """Per chunk of output stamps, its parts (:meth:`parts`) with their CDR: topic ->
         (the part's messages end to end, the size of one)
         (:meth:`~mems_accel.io.messages.OutputEncoder.encode_many`)."""
@@ -753,7 +753,9 @@ class ReplayWriter:
             self.bag.write(self.name[topic], stamp, data)
             self._next += 1
 
-    def outputs(self, stamps: IntArray, encoded: Mapping[str, tuple[bytes, int]]) -> None:
+    def outputs(
+        self, stamps: IntArray, encoded: Mapping[str, tuple[bytes | memoryview, int]]
+    ) -> None:
         """One block of encoded outputs (:meth:`OutputSource.encoded`), written with
         :meth:`BagWriter.write_block`."""
         for topic, (blob, size) in encoded.items():

@@ -43,6 +43,16 @@ from .common import (
 )
 from .mcap_blocks import BlockMcapWriter
 
+#: libyaml's emitter where PyYAML has it: the text of PyYAML's own (``yaml.safe_dump``), 6x
+#: faster; the two dumps of a bag's close were a fifth of a short replay's fixed cost
+#: (docs/benchmarks.md, Replay).
+_DUMPER: Final[Any] = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+def _dump(data: object) -> str:
+    """``yaml.safe_dump(data)``, by :data:`_DUMPER`."""
+    return str(yaml.dump(data, Dumper=_DUMPER))
+
 
 class _McapStorage(McapWriter):
     """rosbags' MCAP storage, with rosbag2 Jazzy's channel metadata, and checkpoints.
@@ -186,13 +196,13 @@ class _Rosbag2Writer(Writer):
     def checkpoint(self) -> None:
         """Make the bag so far readable as it is (data flushed, metadata.yaml up to date)."""
         assert isinstance(self.storage, (_McapStorage, _Sqlite3Storage))
-        self.storage.checkpoint(yaml.safe_dump(self._info()).strip())
+        self.storage.checkpoint(_dump(self._info()).strip())
         self._write_metadata()
 
     def close(self) -> None:
         """Finish the storage (MCAP: summary and footer) and write the final metadata."""
         assert self.storage is not None
-        self.storage.close(self.version, yaml.safe_dump(self._info()).strip())
+        self.storage.close(self.version, _dump(self._info()).strip())
         self.storage = None
         self._write_metadata()
 
@@ -210,7 +220,9 @@ class _Rosbag2Writer(Writer):
         for stamp, data in zip(stamps_ns, payloads, strict=True):
             write(connection, stamp, data)
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """Write ``stamps_ns.size`` messages of ``size`` bytes laid end to end in ``blob``
         (views of it, no copy)."""
         view = memoryview(blob)
@@ -219,7 +231,7 @@ class _Rosbag2Writer(Writer):
 
     def _write_metadata(self) -> None:
         """metadata.yaml for the messages counted so far, replaced atomically."""
-        text = yaml.safe_dump({'rosbag2_bagfile_information': self._info()})
+        text = _dump({'rosbag2_bagfile_information': self._info()})
         temporary = self.metapath.with_suffix('.yaml.tmp')
         try:
             temporary.write_text(text, 'utf-8')
@@ -438,11 +450,15 @@ class _CompiledMcapStorage:
                 deque(map(log, islice(messages, len(batch)), batch), maxlen=0)
             self.file.check()
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """``stamps_ns.size`` messages of ``size`` bytes laid end to end in ``blob``: each a
-        bytes copy cut in C, then :meth:`write_many`."""
-        ends = range(size, len(blob) + size, size)
-        cut = map(blob.__getitem__, map(slice, range(0, len(blob), size), ends))
+        bytes copy cut in C (from ``bytes`` of the blob: the writer takes no views), then
+        :meth:`write_many`."""
+        whole = bytes(blob)
+        ends = range(size, len(whole) + size, size)
+        cut = map(whole.__getitem__, map(slice, range(0, len(whole), size), ends))
         self.write_many(connection, stamps_ns.tolist(), cut)
 
     def close(self, version: int, metadata: str) -> None:
@@ -506,7 +522,9 @@ class _BlockMcapStorage:
     ) -> None:
         self._writer.write_many(self._channels[connection.id], stamps_ns, map(bytes, payloads))
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         self._writer.write_block(self._channels[connection.id], stamps_ns, blob, size)
 
     def close(self, version: int, metadata: str) -> None:
@@ -561,7 +579,9 @@ class _CompiledRosbag2Writer(_Rosbag2Writer):
         self._fast.write_many(connection, stamps.tolist(), blocks)
         self._count(connection, stamps)
 
-    def write_block(self, connection: Any, stamps_ns: np.ndarray, blob: bytes, size: int) -> None:
+    def write_block(
+        self, connection: Any, stamps_ns: np.ndarray, blob: bytes | memoryview, size: int
+    ) -> None:
         """As :meth:`_Rosbag2Writer.write_block`, by the storage: one array (blocks), or each
         message a bytes copy cut in C (foxglove)."""
         self._fast.write_block(connection, stamps_ns, blob, size)
