@@ -99,7 +99,7 @@ class AxisModel:
             stop_gap_m=self.contact_gap_m,
         )
 
-    @property
+    @cached_property
     def effective_stiffness_n_per_m(self) -> float:
         """``k - k_e(x_op)`` [N/m]: the spring the dynamics see (k itself when pulled in)."""
         return self.stiffness_n_per_m - self.operating_point.stiffness_n_per_m
@@ -252,9 +252,10 @@ class AxisModel:
         """Whether the sense voltage is above :attr:`electrode_hold_voltage_v`."""
         return self.sense_voltage_v > self.electrode_hold_voltage_v
 
-    @property
+    @cached_property
     def sensitivity_m_per_mps2(self) -> float:
-        """Static displacement per acceleration, ``m / (k - k_e) = 1 / w_n^2`` [m/(m/s^2)]."""
+        """Static displacement per acceleration, ``m / (k - k_e) = 1 / w_n^2`` [m/(m/s^2)]
+        (kept: the live node reads it at every sample)."""
         return self.proof_mass_kg / self.effective_stiffness_n_per_m
 
     @property

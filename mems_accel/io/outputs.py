@@ -13,8 +13,8 @@ is entered once per block, not once per message.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
-from contextlib import ExitStack
 from typing import Any, Protocol
 
 from ..sensor.live import LiveSensor, Sample
@@ -68,14 +68,19 @@ class OutputStream:
         """
         if not stamps_ns:
             return 0
-        with ExitStack() as held:
+        # Each publisher is held around the block, entered in order and exited in reverse
+        # (what an ExitStack does, without its cost per wake); an error exits them with it.
+        entered: list[RawPublisher] = []
+        try:
             for publisher in self.publishers:
-                held.enter_context(publisher)
+                publisher.__enter__()
+                entered.append(publisher)
             publishers = self.publishers
+            sample_at = live.sample
             for stamp in stamps_ns:
                 if before is not None:
                     before(stamp)
-                sample = live.sample(stamp)
+                sample = sample_at(stamp)
                 if watch is not None:
                     watch(sample)
                 for publisher, payload in zip(
@@ -84,4 +89,11 @@ class OutputStream:
                     publisher.publish_raw(payload)
                 self.last_stamp_ns = sample.stamp_ns
                 self.published += 1
+        except BaseException:
+            error = sys.exc_info()
+            for publisher in reversed(entered):
+                publisher.__exit__(*error)
+            raise
+        for publisher in reversed(entered):
+            publisher.__exit__(None, None, None)
         return len(stamps_ns)

@@ -282,11 +282,23 @@ def propagate_scalar(
     again (0 at a breakpoint, one sample period): they are kept per oscillator
     (:func:`_scalar_modes`), so the same offset gives the same bits.
     """
-    hc, hs, j1, j2 = _scalar_modes(osc, tau_s)
-    sigma = osc.decay_rate_per_s
-    wn2 = osc.natural_frequency_rad_per_s**2
-    u0 = force_n / osc.mass_kg
-    u1 = slope_n_per_s / osc.mass_kg
+    constants = osc.__dict__.get('_scalar_constants')
+    if constants is None:
+        constants = _scalar_constants(osc)
+    sigma, wn2, mass, cache = constants
+    # _scalar_modes, inline (once per axis and sample)
+    key: float | str = tau_s
+    if tau_s == 0.0:
+        key = '+0' if math.copysign(1.0, tau_s) > 0.0 else '-0'
+    modes_at = cache.get(key)
+    if modes_at is None:
+        modes_at = _scalar_modes_uncached(osc, tau_s)
+        if len(cache) >= _MODE_CACHE:
+            cache.clear()
+        cache[key] = modes_at
+    hc, hs, j1, j2 = modes_at
+    u0 = force_n / mass
+    u1 = slope_n_per_s / mass
     x = x0_m * (hc + sigma * hs) + v0_m_per_s * hs + u0 * j1 + u1 * j2
     v = -x0_m * (wn2 * hs) + v0_m_per_s * (hc - sigma * hs) + (u0 * hs + u1 * j1)
     return x, v
@@ -303,11 +315,10 @@ def _scalar_modes(osc: Oscillator, tau_s: float) -> tuple[float, float, float, f
     compare equal but give modes of different signs), at most :data:`_MODE_CACHE` offsets (then
     it starts again empty).
     """
-    cache: dict[float | str, tuple[float, float, float, float]] | None
-    cache = osc.__dict__.get('_scalar_mode_cache')
-    if cache is None:
-        cache = {}
-        osc.__dict__['_scalar_mode_cache'] = cache
+    constants = osc.__dict__.get('_scalar_constants')
+    if constants is None:
+        constants = _scalar_constants(osc)
+    cache = constants[3]
     key: float | str = tau_s
     if tau_s == 0.0:
         key = '+0' if math.copysign(1.0, tau_s) > 0.0 else '-0'
@@ -318,6 +329,22 @@ def _scalar_modes(osc: Oscillator, tau_s: float) -> tuple[float, float, float, f
             cache.clear()
         cache[key] = modes_at
     return modes_at
+
+
+_ModeCache = dict[float | str, tuple[float, float, float, float]]
+
+
+def _scalar_constants(osc: Oscillator) -> tuple[float, float, float, _ModeCache]:
+    """``(sigma, w_n^2, m, modes cache)`` of an oscillator, made once and kept on it (the
+    values :func:`propagate_scalar` reads at every call, computed as it computed them)."""
+    constants: tuple[float, float, float, _ModeCache] = (
+        osc.decay_rate_per_s,
+        osc.natural_frequency_rad_per_s**2,
+        osc.mass_kg,
+        {},
+    )
+    osc.__dict__['_scalar_constants'] = constants
+    return constants
 
 
 def _scalar_modes_uncached(osc: Oscillator, tau_s: float) -> tuple[float, float, float, float]:

@@ -93,6 +93,16 @@ def impulse_on_lists(
     path)."""
     first = bisect.bisect_right(starts, begin_ns) - 1
     last = bisect.bisect_right(starts, end_ns) - 1
+    if last == first or (last == first + 1 and starts[last] == end_ns):
+        # no breakpoint inside: the one piece of the loop below (most samples)
+        if first < 0:
+            return 0.0
+        base = starts[first]
+        ta = (begin_ns - base) / NS_PER_S
+        tb = (end_ns - base) / NS_PER_S
+        return 0.0 + (end_ns - begin_ns) / NS_PER_S * (
+            forces[first] + slopes[first] * (0.5 * (ta + tb))
+        )
     cuts = [begin_ns, *starts[first + 1 : last + 1], end_ns]
     if last > first and starts[last] == end_ns:
         cuts.pop(-2)  # a breakpoint at the end is not inside

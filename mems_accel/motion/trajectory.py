@@ -47,6 +47,9 @@ _SCAN_CHUNK = 65_536
 _SPLIT = 16
 #: A walker drops the breakpoints it has passed once there are more than this many.
 _COMPACT = 64
+#: A held free piece whose contact bound is below the stop by this fraction stays free: its
+#: bound can only fall as the piece goes on (:attr:`ContactSearch.clear_m`).
+_CLEAR_MARGIN = 1e-9
 #: Overdamped with the fast pole at least this many times the slow one: contacts are bracketed
 #: from the closed form (:meth:`ContactSearch._overdamped`), not scanned.
 _BRACKET_RATIO = 3.0
@@ -274,17 +277,27 @@ class ContactSearch:
     def __init__(self, osc: Oscillator, gap_m: float) -> None:
         self.osc = osc
         self.gap_m = gap_m
+        #: A displacement beyond this reaches a stop [m].
+        self.limit_m = gap_m * (1.0 + CONTACT_TOLERANCE)
+        #: A held piece (zero slope) whose bound is at most this never reaches a stop [m].
+        #: Its bound is the same over every later interval but for the decay factor
+        #: ``e^(-rate tau_a)``, which does not grow with ``tau_a``: the rounding of a later
+        #: bound is a few ulp (1e-15) above this one at most, far inside the margin.
+        self.clear_m = self.limit_m * (1.0 - _CLEAR_MARGIN)
+        #: The bound :meth:`first` last computed [m] (inf: none).
+        self.bound_m = math.inf
 
     def first(self, piece: Piece, tau_a: float, tau_b: float) -> tuple[float, int] | None:
         """The first tau in (tau_a, tau_b] at which the free piece reaches a stop."""
         if tau_b <= tau_a:
+            self.bound_m = math.inf
             return None
         osc = self.osc
         state = piece.state
-        bound = contact_bound_scalar(
+        bound = self.bound_m = contact_bound_scalar(
             osc, state.x_m, state.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau_a, tau_b
         )
-        limit = self.gap_m * (1.0 + CONTACT_TOLERANCE)
+        limit = self.limit_m
         if bound <= limit:
             return None
         if osc.damped_frequency_squared < 0.0:
@@ -636,6 +649,9 @@ class AxisTrajectory:
         self._piece = piece
         self._scanned_s = 0.0  # tau up to which the free piece is known to be contact-free
         self._landing = self._pull_in(piece) if self._barrier is not None else None
+        #: The piece is free, held, with no pull-in, and its contact bound stays below the
+        #: stops (:attr:`ContactSearch.clear_m`): :meth:`state_at` needs no contact search.
+        self._clear = False
         if self._record:
             self.pieces.append(piece)
 
@@ -706,6 +722,11 @@ class AxisTrajectory:
                 continue
             if hit is None:
                 self._scanned_s = max(self._scanned_s, tau_end)
+                self._clear = (
+                    landing is None
+                    and piece.slope_n_per_s == 0.0
+                    and self._search.bound_m <= self._search.clear_m
+                )
                 return
             tau, side = hit
             _, v = _x(self.osc, piece, tau)
@@ -762,6 +783,32 @@ class AxisTrajectory:
 
     def state_at(self, t_ns: int) -> AxisState:
         """The state at ``t_ns``; calls must not go back in time."""
+        starts = self._lists[0]
+        if self._next < len(starts) and starts[self._next] <= t_ns:
+            self._pass_breakpoints(t_ns)
+        if self._next > _COMPACT:
+            self._compact()
+        if self._clear:  # the common case, in one place: no contact search, no pull-in
+            piece = self._piece
+            tau = (t_ns - piece.base_ns) / NS_PER_S - piece.offset_s
+            if tau > self._scanned_s:  # max(), as _run_until keeps it
+                self._scanned_s = tau
+            start = piece.state
+            x, v = propagate_scalar(
+                self.osc, start.x_m, start.v_m_per_s, piece.force_n, piece.slope_n_per_s, tau
+            )
+            limit = self.gap_m
+            state = AxisState(min(max(x, -limit), limit), v)
+        else:
+            self._run_until(t_ns)
+            tau = self._tau(t_ns)
+            state = self._evaluate(tau)
+        if self._feed is not None:
+            self._feed.reach(tau, t_ns, state)
+        return state
+
+    def _pass_breakpoints(self, t_ns: int) -> None:
+        """Walk every breakpoint at or before ``t_ns``: a new piece starts at each."""
         starts, forces, slopes = self._lists
         while self._next < len(starts) and starts[self._next] <= t_ns:
             boundary = starts[self._next]
@@ -771,11 +818,3 @@ class AxisTrajectory:
             slope = slopes[self._next]
             self._next += 1
             self._start(Piece(boundary, 0.0, state, force, slope))
-        if self._next > _COMPACT:
-            self._compact()
-        self._run_until(t_ns)
-        tau = self._tau(t_ns)
-        state = self._evaluate(tau)
-        if self._feed is not None:
-            self._feed.reach(tau, t_ns, state)
-        return state

@@ -223,9 +223,10 @@ class Readout:
     ) -> None:
         self.settings = settings = settings or ReadoutSettings()
         self.clipped = 0
-        #: The output-referred terms (biases, drift, white noise) of the last readings, before
-        #: the ADC [m/s^2] (rows: stamps, columns: axes): the velocity increments add them.
-        self.last_terms_mps2: FloatArray = np.zeros((0, len(AXES)))
+        # the terms of the last readings (:attr:`last_terms_mps2`), or of the last sample
+        self._terms: FloatArray | None = np.zeros((0, len(AXES)))
+        #: The same terms of the last :meth:`sample` as plain floats, per axis [m/s^2].
+        self.last_sample_terms_mps2: list[float] = []
         # Brownian per axis, white per axis, then (appended, so the others keep their
         # numbers) the turn-on bias and the drifting bias per axis.
         seeds = np.random.SeedSequence(settings.seed).spawn(3 * len(AXES) + 1)
@@ -270,9 +271,23 @@ class Readout:
         self.input_matrix = self.settings.matrix_at(self.temperature_k)
         bias = self.settings.bias_at(self.temperature_k)
         self._offset = bias + self.turn_on_bias_mps2[None, :]
+        self._offset_row: list[float] = self._offset[0].tolist()
         if self._brownian is not None:
             for noise, model in zip(self._brownian, self._models, strict=True):
                 noise.retune(model.oscillator, model.temperature_k)
+
+    @property
+    def last_terms_mps2(self) -> FloatArray:
+        """The output-referred terms (biases, drift, white noise) of the last readings, before
+        the ADC [m/s^2] (rows: stamps, columns: axes): the velocity increments add them. After
+        a :meth:`sample`, its row (made when asked)."""
+        if self._terms is None:
+            self._terms = np.array([self.last_sample_terms_mps2], dtype=np.float64)
+        return self._terms
+
+    @last_terms_mps2.setter
+    def last_terms_mps2(self, terms: FloatArray) -> None:
+        self._terms = terms
 
     @property
     def covariance(self) -> tuple[float, ...]:
@@ -329,18 +344,55 @@ class Readout:
         terms are :meth:`block`'s own functions, on plain floats where numpy on one element
         would cost more than the arithmetic (the node's hot path).
         """
-        x, y = [], []
-        for i, value in enumerate(displacement_m):
-            total, out = self._with_noise(
-                i, stamp_ns, value, value if front_m is None else front_m[i]
-            )
-            x.append(total)
-            y.append(out)
-        c = [model.capacitance_f(value) for model, value in zip(self._models, x, strict=True)]
-        raw = [model.reading_mps2(value) for model, value in zip(self._models, y, strict=True)]
-        stamps = np.array([stamp_ns], dtype=np.int64)
-        a0, a1, a2 = self._electronics(stamps, np.array([raw], dtype=np.float64))[0].tolist()
-        return (x[0], x[1], x[2]), (c[0], c[1], c[2]), (a0, a1, a2)
+        models = self._models
+        x: Sequence[float]
+        y: Sequence[float]
+        if self._brownian is None:
+            x = displacement_m
+            y = displacement_m if front_m is None else front_m
+        else:
+            noisy = [
+                self._with_noise(i, stamp_ns, value, value if front_m is None else front_m[i])
+                for i, value in enumerate(displacement_m)
+            ]
+            x = [pair[0] for pair in noisy]
+            y = [pair[1] for pair in noisy]
+        m0, m1, m2 = models
+        c = (m0.capacitance_f(x[0]), m1.capacitance_f(x[1]), m2.capacitance_f(x[2]))
+        raw = [m0.reading_mps2(y[0]), m1.reading_mps2(y[1]), m2.reading_mps2(y[2])]
+        a0, a1, a2 = self._electronics_row(stamp_ns, raw)
+        return (x[0], x[1], x[2]), c, (a0, a1, a2)
+
+    def _electronics_row(self, stamp_ns: int, raw: list[float]) -> list[float]:
+        """:meth:`_electronics` of one stamp on plain floats: the same operations, element by
+        element, in the same order (so the same bits); numpy only for the drift and the
+        quantiser. Sets :attr:`last_sample_terms_mps2` and :attr:`last_terms_mps2`."""
+        o0, o1, o2 = self._offset_row
+        value = [raw[0] + o0, raw[1] + o1, raw[2] + o2]
+        if self._drift is not None:
+            drift = self._drift.advance(np.array([stamp_ns], dtype=np.int64))[0].tolist()
+            value = [v + d for v, d in zip(value, drift, strict=True)]
+        if self._white is not None:
+            sigma = self._sigma
+            draws = [normals.draw() for normals in self._white]
+            value = [v + sigma * n for v, n in zip(value, draws, strict=True)]
+        terms = [v - r for v, r in zip(value, raw, strict=True)]
+        self.last_sample_terms_mps2 = terms
+        self._terms = None
+        full = self.settings.full_scale_mps2
+        if not full:
+            return value
+        if self.settings.step_mps2:
+            quantised: list[float] = self._adc(np.array([value], dtype=np.float64))[0].tolist()
+            return quantised
+        clipped = 0
+        out = []
+        for v in value:
+            if abs(v) > full:
+                clipped += 1
+            out.append(min(max(v, -full), full))
+        self.clipped += clipped
+        return out
 
     def opposite_sample(self, displacement_m: Triple) -> Triple | None:
         """Plate 2's capacitance [F] at the displacement :meth:`sample` returned (live path).

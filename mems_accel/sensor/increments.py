@@ -39,7 +39,7 @@ class OpenLoopIncrements:
     def __init__(
         self, models: Sequence[AxisModel], *, start_ns: int, states: Sequence[AxisState]
     ) -> None:
-        self.models = list(models)
+        self._tune(models)
         self._t_ns = start_ns
         #: Per axis, the motion at the previous stamp: displacement [m], velocity [m/s], stop
         #: (plain floats: :meth:`sample` reads them one by one).
@@ -112,18 +112,17 @@ class OpenLoopIncrements:
         begin = self._t_ns
         dt_s = (t_ns - begin) / NS_PER_S
         out = []
-        for i, model in enumerate(self.models):
-            osc = model.oscillator
+        for i, (model, mass, two_sigma, w2_offset) in enumerate(self._free):
             if touched[i] or stop[i] or self._stop[i]:
                 motion = model.reading_mps2(x_m[i]) * dt_s
             else:
-                w2 = osc.stiffness_n_per_m / osc.mass_kg
-                offset = model.operating_point.displacement_m
+                # block()'s free_increment_m_per_s, its products of constants kept (the same
+                # bits: ``2 sigma dx`` is ``(2 sigma) dx``, ``w2 x_op dt`` is ``(w2 x_op) dt``)
                 motion = (
-                    impulse_on_lists(*segments[i], begin, t_ns) / osc.mass_kg
-                    - 2.0 * osc.decay_rate_per_s * (x_m[i] - self._x[i])
+                    impulse_on_lists(*segments[i], begin, t_ns) / mass
+                    - two_sigma * (x_m[i] - self._x[i])
                     - (v_m_per_s[i] - self._v[i])
-                    - w2 * offset * dt_s
+                    - w2_offset * dt_s
                 )
             out.append(motion + held_mps2[i] * dt_s)
         self._t_ns = t_ns
@@ -134,4 +133,16 @@ class OpenLoopIncrements:
 
     def retune(self, models: Sequence[AxisModel]) -> None:
         """New axis models from the last stamp on (a temperature change)."""
+        self._tune(models)
+
+    def _tune(self, models: Sequence[AxisModel]) -> None:
+        """The models, and what :meth:`sample` reads of them at every stamp."""
         self.models = list(models)
+        #: Per axis ``1 / sensitivity`` (``w_n^2``): the gain of the held Brownian term.
+        self.gains = [1.0 / model.sensitivity_m_per_mps2 for model in self.models]
+        self._free = []
+        for model in self.models:
+            osc = model.oscillator
+            w2 = osc.stiffness_n_per_m / osc.mass_kg
+            offset = model.operating_point.displacement_m
+            self._free.append((model, osc.mass_kg, 2.0 * osc.decay_rate_per_s, w2 * offset))

@@ -283,36 +283,40 @@ class OpenLoopLive(LiveEngine):
     def sample(self, t_ns: int, readout: Readout, counters: Counters) -> Sample:
         x, v, y, stop, touched = [], [], [], [], []
         inputs = []
-        contacts = 0
+        ahead = self.state.ahead
         for axis in AXES:
-            trajectory = self.state.ahead[axis]
-            known = len(trajectory.contacts)
+            trajectory = ahead[axis]
+            events = trajectory.contacts
+            known = len(events)
             # the input before the walker moves: it forgets breakpoints it passes (compaction),
             # and the increment needs them since the previous sample
             inputs.append(trajectory.segment_lists)
             state = trajectory.state_at(t_ns)
-            touched.append(len(trajectory.contacts) - known)
-            if trajectory.observer is not None:
-                y.append(trajectory.observer.output(t_ns, state.x_m))
-            for event in trajectory.contacts[known:]:
-                counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
-                if event.pull_in:
-                    counters.pull_ins += 1
-                    counters.last_pull_in_axis = axis
-            contacts += len(trajectory.contacts) - known
-            trajectory.contacts.clear()  # counted: the walker need not keep them
+            found = len(events) - known
+            touched.append(found)
+            observer = trajectory.observer
+            if observer is not None:
+                y.append(observer.output(t_ns, state.x_m))
+            if found:
+                for event in events[known:]:
+                    counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
+                    if event.pull_in:
+                        counters.pull_ins += 1
+                        counters.last_pull_in_axis = axis
+                counters.contacts += found
+            if events:
+                events.clear()  # counted: the walker need not keep them
             x.append(state.x_m)
             v.append(state.v_m_per_s)
             stop.append(state.stop)
-        counters.contacts += contacts
         front = (y[0], y[1], y[2]) if y else None
         displacement, capacitance, reading = readout.sample(t_ns, (x[0], x[1], x[2]), front)
-        terms = readout.last_terms_mps2[0].tolist()
+        terms = readout.last_sample_terms_mps2
+        gains = self.increments.gains
         held = [
-            term + (total - value) * (1.0 / model.sensitivity_m_per_mps2)
-            for term, total, value, model in zip(
-                terms, displacement, x, self.increments.models, strict=True
-            )
+            terms[0] + (displacement[0] - x[0]) * gains[0],
+            terms[1] + (displacement[1] - x[1]) * gains[1],
+            terms[2] + (displacement[2] - x[2]) * gains[2],
         ]
         d0, d1, d2 = self.increments.sample(
             t_ns,
