@@ -697,6 +697,11 @@ class AxisTrajectory:
 
     def _run_until(self, end_ns: int) -> None:
         """Handle every contact and release up to ``end_ns`` (pieces change on the way)."""
+        if self._clear:  # no contact on this piece: the search would find none
+            tau_end = self._tau(end_ns)
+            if tau_end > self._scanned_s:
+                self._scanned_s = tau_end
+            return
         while True:
             piece = self._piece
             tau_end = self._tau(end_ns)

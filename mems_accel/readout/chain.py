@@ -264,6 +264,7 @@ class Readout:
         self.axes = dict(axes)
         self.rate_hz = rate_hz
         self._models = [self.axes[axis] for axis in AXES]
+        self._differential = all(model.differential for model in self._models)
         self._sigma = white_sigma(self.settings.noise_mps2_per_rthz, rate_hz)
         #: The die's temperature [K] (the axis models carry it), and what follows it: the
         #: input matrix and the constant bias.
@@ -400,7 +401,7 @@ class Readout:
         :func:`opposite_capacitance_f` on plain floats (the same operations, so the same
         bits); None for single-sided axes.
         """
-        if not all(model.differential for model in self._models):
+        if not self._differential:
             return None
         c0, c1, c2 = (
             model.opposite_capacitance_f(value)

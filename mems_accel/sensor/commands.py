@@ -33,7 +33,30 @@ class CommandInput:
 
     def __init__(self) -> None:
         self.streams: dict[CommandKind, list[tuple[int, Triple]]] = {'accel': [], 'force': []}
-        self.segments: dict[str, InputSegments] = {}
+        self._segments: dict[str, InputSegments] = {}
+        # While held commands are appended (and the anchor trims), the segments as lists
+        # (start [int ns], force [N], slope [N/s]) per axis: made into arrays when read.
+        self._lists: dict[str, tuple[list[int], list[float], list[float]]] | None = None
+
+    @property
+    def segments(self) -> dict[str, InputSegments]:
+        """The input force per axis [N] (bias included); read them, never write."""
+        if self._lists is not None:
+            self._segments = {
+                axis: InputSegments(
+                    np.array(starts, dtype=np.int64),
+                    np.array(forces, dtype=np.float64),
+                    np.array(slopes, dtype=np.float64),
+                )
+                for axis, (starts, forces, slopes) in self._lists.items()
+            }
+            self._lists = None
+        return self._segments
+
+    @segments.setter
+    def segments(self, segments: dict[str, InputSegments]) -> None:
+        self._segments = segments
+        self._lists = None
 
     def copy(self) -> CommandInput:
         """An independent copy (to put back when a command is refused)."""
@@ -81,8 +104,11 @@ class CommandInput:
             bias = model.operating_point.bias_force_n
             if bias != 0.0:
                 force = force + bias
-            ratios = (force, force / model.proof_mass_kg, force / model.stiffness_n_per_m)
-            if not all(math.isfinite(value) for value in ratios):
+            if not (
+                math.isfinite(force)
+                and math.isfinite(force / model.proof_mass_kg)
+                and math.isfinite(force / model.stiffness_n_per_m)
+            ):
                 return None
             forces[axis] = force
         return forces
@@ -90,9 +116,26 @@ class CommandInput:
     def append(
         self, kind: CommandKind, stamp_ns: int, values: Triple, forces: dict[str, float]
     ) -> None:
-        """A held command after every other: its stream and each axis's segments end with it."""
+        """A held command after every other: its stream and each axis's segments end with it.
+
+        The segments grow as lists (what :meth:`InputSegments.appended` gives, once made
+        into arrays): a node appends one per command and reads them only on a rebuild.
+        """
+        lists = self._lists
+        if lists is None:
+            lists = self._lists = {
+                axis: (
+                    segments.start_ns.tolist(),
+                    segments.force_n.tolist(),
+                    segments.slope_n_per_s.tolist(),
+                )
+                for axis, segments in self._segments.items()
+            }
         for axis, force in forces.items():
-            self.segments[axis] = self.segments[axis].appended(stamp_ns, force)
+            starts, given, slopes = lists[axis]
+            starts.append(int(stamp_ns))
+            given.append(float(force))
+            slopes.append(0.0)
         self.streams[kind].append((stamp_ns, values))
 
     def insert(self, kind: CommandKind, stamp_ns: int, values: Triple) -> None:
@@ -124,13 +167,20 @@ class CommandInput:
         hold's slope), and the input from the segment that holds at the anchor on.
         """
         for stream in self.streams.values():
-            first = bisect.bisect_right(stream, anchor_ns, key=lambda item: item[0])
-            if first > HISTORY:
+            # more than HISTORY at or before the anchor (the stream is in stamp order)
+            if len(stream) > HISTORY and stream[HISTORY][0] <= anchor_ns:
+                first = bisect.bisect_right(stream, anchor_ns, key=lambda item: item[0])
                 del stream[: first - HISTORY]
-        for axis, segments in self.segments.items():
+        if self._lists is not None:
+            for starts, forces, slopes in self._lists.values():
+                first = bisect.bisect_right(starts, anchor_ns) - 1
+                if first > 0:
+                    del starts[:first], forces[:first], slopes[:first]
+            return
+        for axis, segments in self._segments.items():
             first = int(segments.start_ns.searchsorted(anchor_ns, side='right')) - 1
             if first > 0:
-                self.segments[axis] = InputSegments(
+                self._segments[axis] = InputSegments(
                     segments.start_ns[first:].copy(),
                     segments.force_n[first:].copy(),
                     segments.slope_n_per_s[first:].copy(),
