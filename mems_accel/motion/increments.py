@@ -91,8 +91,11 @@ def impulse_on_lists(
     """:func:`impulse_n_s` of one interval on the segments as plain lists (``InputSegments``
     fields' ``tolist()``): the same operations, without numpy per call (the live node's hot
     path)."""
-    first = bisect.bisect_right(starts, begin_ns) - 1
-    last = bisect.bisect_right(starts, end_ns) - 1
+    if starts and starts[-1] <= begin_ns:  # after the last breakpoint (most samples)
+        first = last = len(starts) - 1
+    else:
+        first = bisect.bisect_right(starts, begin_ns) - 1
+        last = bisect.bisect_right(starts, end_ns) - 1
     if last == first or (last == first + 1 and starts[last] == end_ns):
         # no breakpoint inside: the one piece of the loop below (most samples)
         if first < 0:

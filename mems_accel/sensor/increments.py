@@ -126,9 +126,9 @@ class OpenLoopIncrements:
                 )
             out.append(motion + held_mps2[i] * dt_s)
         self._t_ns = t_ns
-        self._x = [float(value) for value in x_m]
-        self._v = [float(value) for value in v_m_per_s]
-        self._stop = [float(value) for value in stop]
+        self._x = list(map(float, x_m))
+        self._v = list(map(float, v_m_per_s))
+        self._stop = list(map(float, stop))
         return out[0], out[1], out[2]
 
     def retune(self, models: Sequence[AxisModel]) -> None:

@@ -331,15 +331,15 @@ class OpenLoopLive(LiveEngine):
         if carry != (0.0, 0.0, 0.0):  # owed since a late command: paid once, then cleared
             d0, d1, d2 = d0 + carry[0], d1 + carry[1], d2 + carry[2]
             self.state = replace(self.state, carry_m_per_s=(0.0, 0.0, 0.0))
-        return Sample(
+        return _open_loop_sample(
             t_ns,
             displacement,
             (v[0], v[1], v[2]),
             capacitance,
             reading,
             (stop[0], stop[1], stop[2]),
-            opposite_capacitance_f=readout.opposite_sample(displacement),
-            delta_velocity_m_per_s=(d0, d1, d2),
+            readout.opposite_sample(displacement),
+            (d0, d1, d2),
         )
 
     def advance(self, target_ns: int) -> None:
@@ -488,6 +488,34 @@ class ForceFeedbackLive(LiveEngine):
     def _running(self) -> LiveLoop:
         assert self.loop is not None, 'rebuilt at start and after every reset'
         return self.loop
+
+
+def _open_loop_sample(
+    t_ns: int,
+    displacement_m: tuple[float, float, float],
+    velocity_m_per_s: tuple[float, float, float],
+    capacitance_f: tuple[float, float, float],
+    acceleration_mps2: tuple[float, float, float],
+    at_stop: tuple[int, int, int],
+    opposite_capacitance_f: tuple[float, float, float] | None,
+    delta_velocity_m_per_s: tuple[float, float, float],
+) -> Sample:
+    """``Sample(...)`` of an open-loop sample (no pulse count), its fields set directly: the
+    same frozen value, without the generic ``__init__``'s ``object.__setattr__`` per field
+    (once per sample; a test holds the two equal)."""
+    sample: Sample = object.__new__(Sample)
+    sample.__dict__.update(
+        stamp_ns=t_ns,
+        displacement_m=displacement_m,
+        velocity_m_per_s=velocity_m_per_s,
+        capacitance_f=capacitance_f,
+        acceleration_mps2=acceleration_mps2,
+        at_stop=at_stop,
+        opposite_capacitance_f=opposite_capacitance_f,
+        delta_velocity_m_per_s=delta_velocity_m_per_s,
+        pulse_count=None,
+    )
+    return sample
 
 
 def _increments(axes: dict[str, AxisModel], t_ns: int) -> OpenLoopIncrements:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from mems_accel import Commands, Sensor
 from mems_accel.analysis.closed_form import ramp_response_m, step_response_m
-from mems_accel.sensor.live import LiveSensor
+from mems_accel.sensor.live import LiveSensor, Sample
 
 SENSOR = Sensor()
 X = SENSOR.axes['x']
@@ -224,3 +225,19 @@ def test_the_live_history_is_bounded_and_exact() -> None:
     offline = sensor.simulate(stamps + MS, start_ns=T0, accel_mps2=Commands(stamps, values))
     scale = np.abs(offline.displacement_m).max()
     np.testing.assert_allclose(xs, offline.displacement_m, rtol=0, atol=1e-12 * scale)
+
+
+def test_a_live_sample_is_the_dataclass_value() -> None:
+    # the open-loop engine fills a Sample's fields directly (its hot path): the value must be
+    # the one Sample(...) makes, field for field, equal and with the same hash and repr
+    sensor = Sensor.from_values({'sense_topology': 'differential', 'sense_voltage_v': 0.2})
+    live = LiveSensor(sensor.axes, start_ns=0, readout=sensor.readout(rate_hz=1e3))
+    live.command('accel', 0, (1.0, -2.0, 9.81), now_ns=0)
+    sample = live.sample(1_000_000)
+    names = [field.name for field in dataclasses.fields(Sample)]
+    assert list(vars(sample)) == names
+    made = Sample(**{name: getattr(sample, name) for name in names})
+    assert made == sample and hash(made) == hash(sample) and repr(made) == repr(sample)
+    assert sample.opposite_capacitance_f is not None and sample.pulse_count is None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sample.stamp_ns = 0  # type: ignore[misc]
