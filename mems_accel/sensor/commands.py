@@ -71,7 +71,10 @@ class CommandInput:
 
     def latest_ns(self, default: int) -> int:
         """The newest stamp of any command, ``default`` without one [int ns]."""
-        return max((s[-1][0] for s in self.streams.values() if s), default=default)
+        accel, force = self.streams['accel'], self.streams['force']
+        if not force:
+            return accel[-1][0] if accel else default
+        return max(accel[-1][0], force[-1][0]) if accel else force[-1][0]
 
     def repeats(self, kind: CommandKind, stamp_ns: int, values: Triple) -> bool:
         """Whether ``values`` from ``stamp_ns`` only repeats the newest command of its kind."""

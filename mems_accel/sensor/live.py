@@ -181,8 +181,8 @@ class LiveSensor:
         """
         self._now_ns = max(self._now_ns, now_ns)
         now = self._now_ns
-        given = tuple(float(value) for value in values)
-        if len(given) != len(AXES) or not all(math.isfinite(value) for value in given):
+        given = tuple(map(float, values))
+        if len(given) != len(AXES) or not all(map(math.isfinite, given)):
             return self._reject(f'{kind} command {given} is not three finite numbers')
         matrix = self.readout.input_matrix
         if kind == 'accel' and matrix != IDENTITY:  # scale, misalignment, cross-axis
