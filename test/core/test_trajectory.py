@@ -166,3 +166,58 @@ def test_a_walker_appended_past_its_compaction_keeps_its_input_as_arrays_and_lis
         OSC, GAP, hold_commands([1_000 * k for k in range(200)], forces, 'zoh'), 0
     )
     assert whole.state_at(199_500) == walker.state_at(199_500)  # the same bits either way
+
+
+@pytest.mark.parametrize('zeta', [0.0, 1e-3, 0.5, 3.0], ids=['undamped', 'light', 'half', 'over'])
+@pytest.mark.parametrize('peak', [0.5, 0.999, 1.001], ids=['far', 'near', 'past'])
+def test_a_clear_piece_gives_the_bits_of_the_contact_search(
+    zeta: float, peak: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A held piece whose contact bound is below the stop skips the search (ContactSearch.
+    # clear_m): the states must be the bits a walk that searches every time gives, and a
+    # piece whose bound passes the stop (peak 1.001 of the gap) must still be searched.
+    osc = Oscillator(
+        stiffness_n_per_m=K,
+        mass_kg=OSC.mass_kg,
+        damping_n_s_per_m=zeta * 2 * math.sqrt(K * OSC.mass_kg),
+    )
+    # from rest, a held step F gives the peak 2 F / k undamped (less with damping)
+    force = peak * K * GAP / 2.0
+    segments = hold_commands([0, 700_000], [force, 0.3 * force], 'zoh')
+    stamps = range(10_000, 3_000_000, 10_000)  # 100 kHz for 3 ms: one breakpoint inside
+
+    def walk() -> tuple[list[tuple[float, float, int]], int, int]:
+        walker = AxisTrajectory(osc, GAP, segments, 0)
+        states, clear = [], 0
+        for t in stamps:
+            state = walker.state_at(t)
+            clear += walker._clear
+            states.append((state.x_m, state.v_m_per_s, state.stop))
+        return states, clear, len(walker.contacts)
+
+    fast, cleared, contacts = walk()
+    with monkeypatch.context() as patch:
+        patch.setattr('mems_accel.motion.trajectory._CLEAR_MARGIN', math.inf)  # never clear
+        searched, never, searched_contacts = walk()
+    assert never == 0
+    assert [tuple(map(float.hex, s[:2])) for s in fast] == [
+        tuple(map(float.hex, s[:2])) for s in searched
+    ]
+    assert [s[2] for s in fast] == [s[2] for s in searched] and contacts == searched_contacts
+    reaches = zeta == 0.0 and peak > 1.0  # undamped, past the stop: it must land
+    assert (contacts > 0) == reaches
+    assert cleared > (0 if reaches else len(stamps) // 2)  # the fast path ran
+
+
+def test_a_ramp_is_searched_at_every_step() -> None:
+    # a ramp's contact bound grows with the piece (its particular part moves): it is never
+    # taken as clear, and the contact it reaches late is found where a fresh walk finds it
+    segments = hold_commands([0, 3_000_000], [0.0, 2.4 * K * GAP], 'foh')
+    walker = AxisTrajectory(OSC, GAP, segments, 0)
+    for t in range(10_000, 3_000_000, 10_000):
+        walker.state_at(t)
+        assert not walker._clear
+    assert len(walker.contacts) == 1
+    fresh = AxisTrajectory(OSC, GAP, segments, 0)
+    fresh.state_at(2_990_000)
+    assert walker.contacts == fresh.contacts
