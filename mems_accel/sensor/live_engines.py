@@ -283,36 +283,40 @@ class OpenLoopLive(LiveEngine):
     def sample(self, t_ns: int, readout: Readout, counters: Counters) -> Sample:
         x, v, y, stop, touched = [], [], [], [], []
         inputs = []
-        contacts = 0
+        ahead = self.state.ahead
         for axis in AXES:
-            trajectory = self.state.ahead[axis]
-            known = len(trajectory.contacts)
+            trajectory = ahead[axis]
+            events = trajectory.contacts
+            known = len(events)
             # the input before the walker moves: it forgets breakpoints it passes (compaction),
             # and the increment needs them since the previous sample
             inputs.append(trajectory.segment_lists)
             state = trajectory.state_at(t_ns)
-            touched.append(len(trajectory.contacts) - known)
-            if trajectory.observer is not None:
-                y.append(trajectory.observer.output(t_ns, state.x_m))
-            for event in trajectory.contacts[known:]:
-                counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
-                if event.pull_in:
-                    counters.pull_ins += 1
-                    counters.last_pull_in_axis = axis
-            contacts += len(trajectory.contacts) - known
-            trajectory.contacts.clear()  # counted: the walker need not keep them
+            found = len(events) - known
+            touched.append(found)
+            observer = trajectory.observer
+            if observer is not None:
+                y.append(observer.output(t_ns, state.x_m))
+            if found:
+                for event in events[known:]:
+                    counters.last_impact_speed_m_per_s = event.impact_speed_m_per_s
+                    if event.pull_in:
+                        counters.pull_ins += 1
+                        counters.last_pull_in_axis = axis
+                counters.contacts += found
+            if events:
+                events.clear()  # counted: the walker need not keep them
             x.append(state.x_m)
             v.append(state.v_m_per_s)
             stop.append(state.stop)
-        counters.contacts += contacts
         front = (y[0], y[1], y[2]) if y else None
         displacement, capacitance, reading = readout.sample(t_ns, (x[0], x[1], x[2]), front)
-        terms = readout.last_terms_mps2[0].tolist()
+        terms = readout.last_sample_terms_mps2
+        gains = self.increments.gains
         held = [
-            term + (total - value) * (1.0 / model.sensitivity_m_per_mps2)
-            for term, total, value, model in zip(
-                terms, displacement, x, self.increments.models, strict=True
-            )
+            terms[0] + (displacement[0] - x[0]) * gains[0],
+            terms[1] + (displacement[1] - x[1]) * gains[1],
+            terms[2] + (displacement[2] - x[2]) * gains[2],
         ]
         d0, d1, d2 = self.increments.sample(
             t_ns,
@@ -327,15 +331,15 @@ class OpenLoopLive(LiveEngine):
         if carry != (0.0, 0.0, 0.0):  # owed since a late command: paid once, then cleared
             d0, d1, d2 = d0 + carry[0], d1 + carry[1], d2 + carry[2]
             self.state = replace(self.state, carry_m_per_s=(0.0, 0.0, 0.0))
-        return Sample(
+        return _open_loop_sample(
             t_ns,
             displacement,
             (v[0], v[1], v[2]),
             capacitance,
             reading,
             (stop[0], stop[1], stop[2]),
-            opposite_capacitance_f=readout.opposite_sample(displacement),
-            delta_velocity_m_per_s=(d0, d1, d2),
+            readout.opposite_sample(displacement),
+            (d0, d1, d2),
         )
 
     def advance(self, target_ns: int) -> None:
@@ -484,6 +488,34 @@ class ForceFeedbackLive(LiveEngine):
     def _running(self) -> LiveLoop:
         assert self.loop is not None, 'rebuilt at start and after every reset'
         return self.loop
+
+
+def _open_loop_sample(
+    t_ns: int,
+    displacement_m: tuple[float, float, float],
+    velocity_m_per_s: tuple[float, float, float],
+    capacitance_f: tuple[float, float, float],
+    acceleration_mps2: tuple[float, float, float],
+    at_stop: tuple[int, int, int],
+    opposite_capacitance_f: tuple[float, float, float] | None,
+    delta_velocity_m_per_s: tuple[float, float, float],
+) -> Sample:
+    """``Sample(...)`` of an open-loop sample (no pulse count), its fields set directly: the
+    same frozen value, without the generic ``__init__``'s ``object.__setattr__`` per field
+    (once per sample; a test holds the two equal)."""
+    sample: Sample = object.__new__(Sample)
+    sample.__dict__.update(
+        stamp_ns=t_ns,
+        displacement_m=displacement_m,
+        velocity_m_per_s=velocity_m_per_s,
+        capacitance_f=capacitance_f,
+        acceleration_mps2=acceleration_mps2,
+        at_stop=at_stop,
+        opposite_capacitance_f=opposite_capacitance_f,
+        delta_velocity_m_per_s=delta_velocity_m_per_s,
+        pulse_count=None,
+    )
+    return sample
 
 
 def _increments(axes: dict[str, AxisModel], t_ns: int) -> OpenLoopIncrements:
