@@ -219,11 +219,11 @@ def measure(
             '-p',
             f'output_rate_hz:={rate_hz}',
             '-p',
-            f'max_wake_rate_hz:={wake_rate_hz}',
-            '-p',
             'max_command_latency_s:=0.5',
             *(item for name in extra for item in ('-p', name)),
         ]
+        if wake_rate_hz != MAX_WAKE_RATE_HZ:  # only then: older code (--compare) lacks it
+            command_line += ['-p', f'max_wake_rate_hz:={wake_rate_hz}']
     process = subprocess.Popen(
         command_line,
         env=env,
@@ -333,11 +333,11 @@ def profile_row(rate_hz: float, seconds: float, top: int) -> int:
     return 0
 
 
-#: The rows of a plain run: each executor at 1, 2 and 5 kHz waking at most 1000 times a
+#: The rows of a plain run: each executor at 1, 5 and 10 kHz waking at most 1000 times a
 #: second, at 1 kHz waking 250 times, and the floor (rclpy and DDS without the model) at 1 kHz.
 DEFAULT_ROWS: Final = (
-    'events:1000,events:2000,events:5000,events:1000:250,'
-    'single:1000,single:2000,single:5000,single:1000:250,floor-events:1000,floor-single:1000'
+    'events:1000,events:5000,events:10000,events:1000:250,'
+    'single:1000,single:5000,single:10000,single:1000:250,floor-events:1000,floor-single:1000'
 )
 
 

@@ -737,9 +737,9 @@ _AXIS: Final = (
 MAX_DECIMATION_RATIO: Final = 1_000_000
 
 #: The node's highest output rate [Hz]: what it holds on the 2-core development machine with
-#: the events executor and a subscriber beside it (docs/benchmarks.md: 5 kHz at 75 % of a
-#: core, nothing skipped; 10 kHz fell behind). Offline tools take any rate (``replay --rate``).
-MAX_OUTPUT_RATE_HZ: Final = 5000.0
+#: the events executor and a subscriber beside it (docs/benchmarks.md: 10 kHz at 86 % of a
+#: core, nothing skipped). Offline tools take any rate (``replay --rate``).
+MAX_OUTPUT_RATE_HZ: Final = 10000.0
 #: The node wakes at most this often by default [Hz] (``max_wake_rate_hz``, the range's top):
 #: each wake of a faster grid samples its due stamps as one block, so the per-wake cost (the
 #: executor's timer and the clock's read) is paid once per 1 ms however high the output rate.
@@ -756,7 +756,7 @@ _NODE: Final = (
         minimum=1.0,
         maximum=MAX_OUTPUT_RATE_HZ,
         runtime=True,
-        description='rate of the displacement, capacitance and Imu samples (at most 5 kHz: '
+        description='rate of the displacement, capacitance and Imu samples (at most 10 kHz: '
         'what the node holds on one core; replay --rate takes any rate)',
     ),
     ParamSpec(

@@ -40,7 +40,7 @@ from mems_accel.config.params import (
             {'z.damping_n_s_per_m': -0.5},
             'z.damping_n_s_per_m: -0.5 N s/m is outside [0, 1], -1 = inherit',
         ),
-        ({'output_rate_hz': 0.0}, 'output_rate_hz: 0 Hz is outside [1, 5000]'),
+        ({'output_rate_hz': 0.0}, 'output_rate_hz: 0 Hz is outside [1, 10000]'),
     ],
 )
 def test_every_value_error_names_the_parameter(values: dict[str, object], message: str) -> None:

@@ -7,8 +7,8 @@ three wakes late (rcl drops late ticks). The same commands and die temperatures 
 through their callbacks at the same instants. A command arrives just after both runs' wakes at
 its instant (it acts on the samples not yet out). A temperature acts from its stamp whatever was
 published, so one arrives inside a late wake's block. Every topic's messages, stamps and order
-must then be equal. The node's rates stop at 5 kHz; test_outputs.py drives the same
-OutputStream at 10 kHz without a node.
+must then be equal, at rates up to the node's top (10 kHz); test_outputs.py drives the same
+OutputStream without a node.
 """
 
 from __future__ import annotations

@@ -92,7 +92,8 @@ def test_no_accepted_sequence_publishes_a_non_finite_number(
         'ambient_pressure_pa': [0.0, 1.0, 101325.0, 1e7],
         'damping_model': ['direct', 'squeeze_film'],
         'input_hold': ['zoh', 'foh'],
-        'output_rate_hz': [1.0, 1000.0, 5000.0],
+        'output_rate_hz': [1.0, 1000.0, 10000.0],
+        'max_wake_rate_hz': [10.0, 250.0, 1000.0],
         'max_command_latency_s': [0.0, 0.005, 1.0],
     }
     node._on_tick()
