@@ -279,14 +279,15 @@ def propagate_scalar(
     The same formulas as the vectorized functions, term for term; a test holds the two to
     agree within a few ulp over the regimes. The four modes at ``tau_s`` depend on the
     oscillator and ``tau_s`` only, and a live walker asks the same few offsets again and
-    again (0 at a breakpoint, one sample period): they are kept per oscillator
-    (:func:`_scalar_modes`), so the same offset gives the same bits.
+    again (0 at a breakpoint, one sample period): they are kept per oscillator, so the same
+    offset gives the same bits. The cache is keyed by the offset's value, a zero by its sign
+    (``-0.0`` and ``0.0`` compare equal but give modes of different signs), at most
+    :data:`_MODE_CACHE` offsets (then it starts again empty).
     """
     constants = osc.__dict__.get('_scalar_constants')
     if constants is None:
         constants = _scalar_constants(osc)
     sigma, wn2, mass, cache = constants
-    # _scalar_modes, inline (once per axis and sample)
     key: float | str = tau_s
     if tau_s == 0.0:
         key = '+0' if math.copysign(1.0, tau_s) > 0.0 else '-0'
@@ -304,31 +305,8 @@ def propagate_scalar(
     return x, v
 
 
-#: Offsets [s] whose scalar modes one oscillator keeps (:func:`_scalar_modes`).
+#: Offsets [s] whose scalar modes one oscillator keeps (:func:`propagate_scalar`).
 _MODE_CACHE = 64
-
-
-def _scalar_modes(osc: Oscillator, tau_s: float) -> tuple[float, float, float, float]:
-    """``(hc, hs, j1, j2)`` at ``tau_s`` [s] in plain floats, kept per oscillator.
-
-    The cache is keyed by the offset's value, a zero by its sign (``-0.0`` and ``0.0``
-    compare equal but give modes of different signs), at most :data:`_MODE_CACHE` offsets (then
-    it starts again empty).
-    """
-    constants = osc.__dict__.get('_scalar_constants')
-    if constants is None:
-        constants = _scalar_constants(osc)
-    cache = constants[3]
-    key: float | str = tau_s
-    if tau_s == 0.0:
-        key = '+0' if math.copysign(1.0, tau_s) > 0.0 else '-0'
-    modes_at = cache.get(key)
-    if modes_at is None:
-        modes_at = _scalar_modes_uncached(osc, tau_s)
-        if len(cache) >= _MODE_CACHE:
-            cache.clear()
-        cache[key] = modes_at
-    return modes_at
 
 
 _ModeCache = dict[float | str, tuple[float, float, float, float]]
