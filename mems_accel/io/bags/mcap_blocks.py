@@ -74,15 +74,13 @@ def _compressor(
 ) -> Callable[[bytes | memoryview], bytes | memoryview]:
     """The chunk compressor; ``'none'`` gives the data back as it is (a view, not a copy)."""
     if compression == 'lz4':
-        if exact_lz4:
-            return lambda data: lz4.frame.compress(
-                data, compression_level=0, content_checksum=True, store_size=False
-            )
+        # mcap-rust's frames have a content checksum and linked blocks (lz4's defaults)
+        checksum, linked = (True, True) if exact_lz4 else (False, LZ4_BLOCK_LINKED)
         return lambda data: lz4.frame.compress(
             data,
             compression_level=0,
-            content_checksum=False,
-            block_linked=LZ4_BLOCK_LINKED,
+            content_checksum=checksum,
+            block_linked=linked,
             store_size=False,
         )
     if compression == 'zstd':
