@@ -14,12 +14,15 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+
+if TYPE_CHECKING:
+    from mems_accel.ros.node import SensorNode
 
 # The test process's own participants stay on this machine too.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -163,3 +166,24 @@ def graph(domain: int, **kwargs: Any) -> Iterator[Graph]:
         yield probe
     finally:
         probe.close()
+
+
+@contextmanager
+def sensor_node(**parameters: object) -> Iterator[SensorNode]:
+    """A :class:`~mems_accel.ros.node.SensorNode` in this process, on a context of its own
+    domain, with ``parameters`` as overrides; destroyed and its context shut down after."""
+    from rclpy.parameter import Parameter
+
+    from mems_accel.ros.node import SensorNode
+
+    context = Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    node = SensorNode(
+        context=context,
+        parameter_overrides=[Parameter(name, value=value) for name, value in parameters.items()],
+    )
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

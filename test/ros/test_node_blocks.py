@@ -17,12 +17,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 import pytest
-import rclpy
 from geometry_msgs.msg import AccelStamped
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
-from ros_support import new_domain
+from ros_support import sensor_node
 from sensor_msgs.msg import Temperature
 from support import Recorder
 
@@ -44,30 +42,21 @@ TEMPERATURES_MS = {7.0: 46.85, 11.0: 30.0}
 
 
 @contextmanager
-def sensor_node(
+def clocked_node(
     rate_hz: float, wake_rate_hz: float = MAX_WAKE_RATE_HZ
 ) -> Iterator[tuple[SensorNode, list[int]]]:
     """A node at ``rate_hz`` waking at most ``wake_rate_hz`` times a second, whose clock reads
     the list's one entry [int ns]."""
-    context = Context()
-    rclpy.init(context=context, domain_id=new_domain())
-    node = SensorNode(
-        context=context,
-        parameter_overrides=[
-            Parameter('output_rate_hz', value=rate_hz),
-            Parameter('max_wake_rate_hz', value=wake_rate_hz),
-            Parameter('readout_noise_mps2_per_rthz', value=1e-3),
-            Parameter('brownian_noise', value=True),
-            Parameter('noise_seed', value=7),
-        ],
-    )
-    clock = [T0]
-    node._now_ns = lambda: clock[0]  # type: ignore[method-assign]
-    try:
+    with sensor_node(
+        output_rate_hz=rate_hz,
+        max_wake_rate_hz=wake_rate_hz,
+        readout_noise_mps2_per_rthz=1e-3,
+        brownian_noise=True,
+        noise_seed=7,
+    ) as node:
+        clock = [T0]
+        node._now_ns = lambda: clock[0]  # type: ignore[method-assign]
         yield node, clock
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def accel(stamp_ns: int, x_mps2: float) -> bytes:
@@ -92,7 +81,7 @@ def run(
         [(T0 + round(at * MS), 'accel', at) for at in commands_ms]
         + [(T0 + round(at * MS), 'temperature', at) for at in TEMPERATURES_MS]
     )
-    with sensor_node(rate_hz, wake_rate_hz) as (node, clock):
+    with clocked_node(rate_hz, wake_rate_hz) as (node, clock):
         node._on_tick()  # the model and the grid start at T0
         recorders = [Recorder(topic, log) for topic in node._stream.encoder.topics]
         node._stream.publishers = tuple(recorders)
@@ -171,7 +160,7 @@ def test_max_wake_rate_hz_changes_at_runtime_without_moving_the_grid() -> None:
     """Set while running: the timer and the grid's wake period follow, the stamps stay on the
     1 kHz grid with none lost; out of range [10, 1000] Hz is refused and changes nothing."""
     log: list[tuple[str, bytes]] = []
-    with sensor_node(1000.0) as (node, clock):
+    with clocked_node(1000.0) as (node, clock):
         node._on_tick()
         node._stream.publishers = tuple(Recorder(t, log) for t in node._stream.encoder.topics)
         for k in range(1, 4):

@@ -11,12 +11,9 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
 from geometry_msgs.msg import AccelStamped
-from rclpy.context import Context
-from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_support import new_domain
+from ros_support import sensor_node
 
 from mems_accel.ros.node import SensorNode
 from mems_accel.sensor.inbox import INBOX_COMMANDS
@@ -24,17 +21,8 @@ from mems_accel.sensor.inbox import INBOX_COMMANDS
 
 @pytest.fixture
 def node() -> Iterator[SensorNode]:
-    context = Context()
-    rclpy.init(context=context, domain_id=new_domain())
-    sensor = SensorNode(
-        context=context,
-        parameter_overrides=[Parameter('max_command_latency_s', value=1.0)],
-    )
-    try:
+    with sensor_node(max_command_latency_s=1.0) as sensor:
         yield sensor
-    finally:
-        sensor.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def command(stamp_ns: int, value: float) -> AccelStamped:

@@ -8,12 +8,10 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
 from geometry_msgs.msg import AccelStamped
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
-from ros_support import new_domain
+from ros_support import sensor_node
 
 from mems_accel.config.params import PARAMETERS
 from mems_accel.ros.node import SensorNode
@@ -23,14 +21,8 @@ NAN, INF = math.nan, math.inf
 
 @pytest.fixture
 def node() -> Iterator[SensorNode]:
-    context = Context()
-    rclpy.init(context=context, domain_id=new_domain())
-    sensor = SensorNode(context=context)
-    try:
+    with sensor_node() as sensor:
         yield sensor
-    finally:
-        sensor.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def values(node: SensorNode) -> dict[str, object]:
