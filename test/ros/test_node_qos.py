@@ -27,16 +27,21 @@ BEST_EFFORT_INPUTS = [
 ]
 
 
-def _subscription_qos(probe: Graph, topic: str, node: NodeProcess) -> QoSProfile:
-    """The QoS the node's one subscription of ``topic`` offers, once discovered."""
+def _offered_qos(probe: Graph, topic: str, node: NodeProcess, *, side: str) -> QoSProfile:
+    """The QoS of the node's one ``side`` ('subscription' or 'publisher') of ``topic``,
+    once discovered: discovery reports endpoints one by one, so each is waited for."""
+    lookup = {
+        'subscription': probe.node.get_subscriptions_info_by_topic,
+        'publisher': probe.node.get_publishers_info_by_topic,
+    }[side]
     found: list[Any] = []
 
     def seen() -> bool:
         assert node.process.poll() is None, node.stop()
-        found[:] = probe.node.get_subscriptions_info_by_topic(topic)
+        found[:] = lookup(topic)
         return len(found) == 1
 
-    assert probe.spin_until(seen, timeout=60.0), f'no subscription of {topic}'
+    assert probe.spin_until(seen, timeout=60.0), f'no {side} of {topic}'
     profile: QoSProfile = found[0].qos_profile
     return profile
 
@@ -47,7 +52,7 @@ def test_inputs_are_reliable_by_default_so_a_best_effort_writer_does_not_match()
     try:
         with graph(domain) as probe:
             for topic in INPUTS:
-                offered = _subscription_qos(probe, topic, node)
+                offered = _offered_qos(probe, topic, node, side='subscription')
                 assert offered.reliability == ReliabilityPolicy.RELIABLE, topic
             # a SensorDataQoS writer meets the reliable reader: DDS reports the two
             # incompatible on reliability, and they never match
@@ -90,12 +95,12 @@ def test_qos_overrides_make_the_inputs_best_effort_and_a_sensor_data_writer_driv
     try:
         with graph(domain) as probe:
             for topic in INPUTS:
-                offered = _subscription_qos(probe, topic, node)
+                offered = _offered_qos(probe, topic, node, side='subscription')
                 assert offered.reliability == ReliabilityPolicy.BEST_EFFORT, topic
-            (imu,) = probe.node.get_publishers_info_by_topic('/imu/data_raw')
-            assert imu.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-            (displacement,) = probe.node.get_publishers_info_by_topic('/displacement')
-            assert displacement.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            imu = _offered_qos(probe, '/imu/data_raw', node, side='publisher')
+            assert imu.reliability == ReliabilityPolicy.BEST_EFFORT
+            displacement = _offered_qos(probe, '/displacement', node, side='publisher')
+            assert displacement.reliability == ReliabilityPolicy.RELIABLE
 
             samples: list[Vector3Stamped] = []
             probe.node.create_subscription(Vector3Stamped, 'displacement', samples.append, 1000)
@@ -153,7 +158,7 @@ def test_a_qos_override_of_no_entity_of_the_node_is_warned_and_the_node_runs() -
     node = NodeProcess(domain, ['-p', f'{typo}:=best_effort'])
     try:
         with graph(domain) as probe:
-            offered = _subscription_qos(probe, '/accel_cmd', node)
+            offered = _offered_qos(probe, '/accel_cmd', node, side='subscription')
             assert offered.reliability == ReliabilityPolicy.RELIABLE
     finally:
         code, _, err = node.stop()
@@ -183,9 +188,9 @@ def test_an_override_names_the_topic_as_resolved_in_a_namespace_and_after_a_rema
     try:
         with graph(domain) as probe:
             for topic in ('/imu1/accel_cmd', '/sim/imu'):
-                offered = _subscription_qos(probe, topic, node)
+                offered = _offered_qos(probe, topic, node, side='subscription')
                 assert offered.reliability == ReliabilityPolicy.BEST_EFFORT, topic
-            offered = _subscription_qos(probe, '/imu1/force_cmd', node)
+            offered = _offered_qos(probe, '/imu1/force_cmd', node, side='subscription')
             assert offered.reliability == ReliabilityPolicy.RELIABLE
     finally:
         code, _, err = node.stop()
