@@ -58,6 +58,19 @@ class InputSegments:
         slope = np.where(active, self.slope_n_per_s[safe], 0.0)
         return force, slope
 
+    def finite(self, proof_mass_kg: float, stiffness_n_per_m: float) -> bool:
+        """Whether every force [N] and slope [N/s], and their ratios to m [kg] and k [N/m]
+        (what the closed forms divide by), are finite: the input a model can integrate."""
+        with np.errstate(over='ignore', invalid='ignore'):
+            terms = (
+                self.force_n,
+                self.slope_n_per_s,
+                self.force_n / proof_mass_kg,
+                self.slope_n_per_s / proof_mass_kg,
+                self.force_n / stiffness_n_per_m,
+            )
+            return all(bool(np.all(np.isfinite(term))) for term in terms)
+
     def appended(self, start_ns: int, force_n: float, slope_n_per_s: float = 0.0) -> InputSegments:
         """This input with one more segment from ``start_ns`` (after every breakpoint)."""
         return InputSegments(
@@ -189,7 +202,10 @@ def hold_commands(
     stamps, value = stamps[last_of_stamp], value[last_of_stamp]
     slope = np.zeros(value.size)
     if hold == 'foh' and value.size > 1:
-        slope[:-1] = np.diff(value) / (np.diff(stamps) / NS_PER_S)
+        # finite values whose slope overflows give an inf/nan slope, without numpy's warning:
+        # every caller refuses a non-finite input (InputSegments.finite)
+        with np.errstate(over='ignore', invalid='ignore'):
+            slope[:-1] = np.diff(value) / (np.diff(stamps) / NS_PER_S)
         if extrapolate:
             slope[-1] = slope[-2]
     return InputSegments(stamps, value, slope)

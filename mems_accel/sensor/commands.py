@@ -160,7 +160,8 @@ class CommandInput:
                 )
                 if kind == 'accel':
                     held = held.scaled(axes[axis].proof_mass_kg)
-                segments[axis] = segments[axis] + held
+                with np.errstate(over='ignore', invalid='ignore'):  # refused by finite()
+                    segments[axis] = segments[axis] + held
         self.segments = {axis: axes[axis].with_bias(segments[axis], anchor_ns) for axis in AXES}
 
     def trim(self, anchor_ns: int) -> None:
@@ -190,19 +191,9 @@ class CommandInput:
                 )
 
     def finite(self, axes: dict[str, AxisModel]) -> bool:
-        """Whether every segment's force and slope, and their ratios to m and k (which the
-        closed forms use), are finite."""
-        for axis in AXES:
-            segments = self.segments[axis]
-            model = axes[axis]
-            with np.errstate(over='ignore', invalid='ignore'):
-                terms = (
-                    segments.force_n,
-                    segments.slope_n_per_s,
-                    segments.force_n / model.proof_mass_kg,
-                    segments.slope_n_per_s / model.proof_mass_kg,
-                    segments.force_n / model.stiffness_n_per_m,
-                )
-                if not all(np.all(np.isfinite(term)) for term in terms):
-                    return False
-        return True
+        """Whether every axis's segments are an input its model can integrate
+        (:meth:`InputSegments.finite`)."""
+        return all(
+            self.segments[axis].finite(axes[axis].proof_mass_kg, axes[axis].stiffness_n_per_m)
+            for axis in AXES
+        )

@@ -203,8 +203,7 @@ class LiveSensor:
         saved = self._snapshot()
         self._advance_anchor(min(stamp_ns, self._window_start_ns))
         self._input.insert(kind, max(stamp_ns, self._anchor_ns), triple)
-        self._rebuild()
-        if not self._finite():
+        if not self._rebuild() or not self._engine.finite(self._last_ns):
             self._restore(saved)
             return self._reject(f'{kind} command {triple} would drive the state non-finite')
         return self._count(outcome)
@@ -254,15 +253,6 @@ class LiveSensor:
         self.counters.rejected += 1
         self.counters.last_rejection = reason
         return 'rejected'
-
-    def _finite(self) -> bool:
-        """Whether the input and the state at the last sample stay finite.
-
-        Checked on the input segments (:meth:`CommandInput.finite`) and by the engine at the
-        last sample: never later, since the walkers must not run ahead of the samples still
-        to come.
-        """
-        return self._input.finite(self.axes) and self._engine.finite(self._last_ns)
 
     # -- model changes ----------------------------------------------------------------------
 
@@ -362,11 +352,20 @@ class LiveSensor:
         """
         self._input.trim(self._anchor_ns)
 
-    def _rebuild(self) -> None:
-        """The engine's motion from the anchor under the input rebuilt from the commands."""
+    def _rebuild(self) -> bool:
+        """The engine's motion from the anchor under the input rebuilt from the commands.
+
+        False, with the engine untouched, when that input is not one the models can
+        integrate (:meth:`CommandInput.finite`: a force or slope beyond the float range). A
+        command then also checks the engine's state at the last sample, never later: the
+        walkers must not run ahead of the samples still to come.
+        """
         before = self._input.segments
         self._input.rebuild(self.axes, self.hold, self._anchor_ns)
+        if not self._input.finite(self.axes):
+            return False
         self._engine.rebuild(Rebuild(self.axes, self.readout, self._input, before, self._last_ns))
+        return True
 
 
 def _finite_sample(sample: Sample) -> bool:

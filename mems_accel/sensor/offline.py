@@ -129,6 +129,12 @@ class Sensor:
 
         ``M`` (:func:`~mems_accel.readout.chain.input_matrix`): scale factor, misalignment and
         cross-axis sensitivity on the specific force; the identity by default.
+
+        Raises
+        ------
+        CommandError
+            Values not of shape (N, 3), non-finite values, or finite values whose force or
+            first-order-hold slope leaves the float range (1e308 then -1e308 m/s^2).
         """
         hold = hold or self.params.input_hold
         matrix = ReadoutSettings.of(self.params).matrix_at(self.params.temperature_k)
@@ -143,10 +149,21 @@ class Sensor:
             if is_accel and matrix != IDENTITY:
                 values = apply_matrix(matrix, values)
             for column, axis in enumerate(AXES):
+                model = self.axes[axis]
                 held = hold_commands(commands.stamps_ns, values[:, column], hold)
                 if is_accel:
-                    held = held.scaled(self.axes[axis].proof_mass_kg)
-                segments[axis] = segments[axis] + held
+                    held = held.scaled(model.proof_mass_kg)
+                with np.errstate(over='ignore', invalid='ignore'):
+                    segments[axis] = segments[axis] + held
+                for what in (held, segments[axis]):
+                    if not what.finite(model.proof_mass_kg, model.stiffness_n_per_m):
+                        kind = 'accel' if is_accel else 'force'
+                        message = (
+                            f'{kind} commands on {axis} give a non-finite input (a force or '
+                            f'a {hold} slope beyond the float range): the model cannot '
+                            'integrate it'
+                        )
+                        raise CommandError(message)
         return segments
 
     def prepare(

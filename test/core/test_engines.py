@@ -168,6 +168,7 @@ def test_on_input_and_a_start_state_are_open_loop_only() -> None:
         )
 
 
+@pytest.mark.filterwarnings('error::RuntimeWarning')  # refused as a command, not by numpy
 @pytest.mark.parametrize('values', [{'input_hold': 'foh'}, {**LOOP, 'input_hold': 'foh'}])
 def test_a_refused_live_command_puts_the_snapshot_back(values: dict[str, object]) -> None:
     """A first-order-hold command whose slope overflows (1e308 m/s^2 after 0) is refused:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import doctest
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -61,6 +62,31 @@ def test_commands_take_effect_at_their_stamp() -> None:
 def test_bad_commands_are_refused(commands: Commands, message: str) -> None:
     with pytest.raises(CommandError, match=re.escape(message)):
         Sensor().simulate([0, 1], accel_mps2=commands)
+
+
+@pytest.mark.parametrize(
+    ('hold', 'stream', 'values', 'message'),
+    [
+        # finite commands whose first-order-hold slope overflows (2e308 / 1e-4 s)
+        ('foh', 'accel_mps2', [[1e308, 0, 0], [-1e308, 0, 0]], 'accel commands on x'),
+        # a finite force whose F / m (what the closed forms use) overflows
+        ('zoh', 'force_n', [[0, 0, 1e308], [0, 0, 1e300]], 'force commands on z'),
+    ],
+)
+def test_commands_beyond_the_float_range_are_refused_without_a_numpy_warning(
+    hold: str, stream: str, values: list[list[float]], message: str
+) -> None:
+    """Not NaN samples and a RuntimeWarning: one CommandError naming the stream and axis."""
+    sensor = Sensor.from_values({'input_hold': hold})
+    commands = Commands([0, 100_000], values)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        with pytest.raises(CommandError, match=f'{message} give a non-finite input'):
+            sensor.simulate(np.arange(0, 1_000_000, 100_000), **{stream: commands})
+    # the same commands at 1e-306 of that (100 m/s^2, 100 N) are simulated, finite
+    smaller = Commands([0, 100_000], np.asarray(values) * 1e-306)
+    result = sensor.simulate(np.arange(0, 1_000_000, 100_000), **{stream: smaller})
+    assert np.all(np.isfinite(result.displacement_m))
 
 
 def test_bad_output_stamps_are_refused() -> None:
