@@ -29,8 +29,11 @@ X = Sensor().axes['x']
 K, M = X.stiffness_n_per_m, X.proof_mass_kg
 MS = 1_000_000
 # DDS on a loaded 2-core machine can take longer than the default 5 ms window; the tests that
-# compare against the command's own stamp widen it so that the stamp always counts.
-WIDE = ['-p', 'max_command_latency_s:=0.5']
+# compare against the command's own stamp widen it so that the stamp always counts. The window
+# counts from the last sample published: a node that keeps ticking while the command waits (the
+# probe between stamping and publishing, or the node's executor, starved) published past it, so
+# it is the range's maximum, 1 s (0.5 s is a stall the suite's loaded runs can reach).
+WIDE = ['-p', 'max_command_latency_s:=1.0']
 
 
 def _ns(stamp: object) -> int:

@@ -63,7 +63,7 @@ def test_autostart_is_active_as_an_unmanaged_node() -> None:
 
 def test_transitions_configure_activate_deactivate_keep_the_state_and_cleanup() -> None:
     domain = new_domain()
-    node = NodeProcess(domain, ['-p', 'autostart:=false', '-p', 'max_command_latency_s:=0.5'])
+    node = NodeProcess(domain, ['-p', 'autostart:=false', '-p', 'max_command_latency_s:=1.0'])
     try:
         with graph(domain) as probe:
             samples: list[Vector3Stamped] = []
