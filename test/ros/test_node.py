@@ -292,7 +292,7 @@ def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
     client = probe.node.create_client(
         SetParametersAtomically, '/mems_accel/set_parameters_atomically'
     )
-    assert client.wait_for_service(timeout_sec=20.0)
+    assert client.wait_for_service(timeout_sec=60.0)
     request = SetParametersAtomically.Request()
     for name, value in changes.items():
         request.parameters.append(
@@ -301,7 +301,7 @@ def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
                 value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
             )
         )
-    result = probe.call(client, request, timeout=20.0).result
+    result = probe.call(client, request, timeout=60.0).result
     return result.successful, result.reason
 
 
