@@ -361,8 +361,15 @@ def test_pull_in_and_noise_reach_the_graph(domain: int) -> None:
                             return status
                 return None
 
+            # imu/data_raw is a stream of its own (its writer is discovered and matched apart
+            # from displacement's): its last message is read below, so it is waited for too
             assert probe.spin_until(
-                lambda: pull_in_error() is not None and recorder.count() > 300, timeout=60.0
+                lambda: (
+                    pull_in_error() is not None
+                    and recorder.count() > 300
+                    and recorder.count('imu/data_raw') > 0
+                ),
+                timeout=60.0,
             )
             status = pull_in_error()
             assert 'pull-in on z' in status.message  # type: ignore[attr-defined]
