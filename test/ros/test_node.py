@@ -450,11 +450,20 @@ def test_use_sim_time_switches_at_runtime(domain: int) -> None:
             t_back = probe.node.get_clock().now().nanoseconds
             assert _set_sim_time(probe, False) == (True, '')
             _wait_stamp(probe, recorder, t_back + 50 * MS)
+            # The model restarted on system time at the first tick after the switch, its grid
+            # from that tick's now on: a report stamped after the first of those samples came
+            # after the reset. One stamped after t_back may come before it (the report timer
+            # can fire between the parameter change and that tick) and count one reset only.
+            restarted = min(
+                _ns(m.header.stamp)  # type: ignore[attr-defined]
+                for m in recorder.messages['displacement']
+                if _ns(m.header.stamp) > t_back  # type: ignore[attr-defined]
+            )
 
             def timing() -> dict[str, str] | None:
                 for array in reversed(recorder.messages['diagnostics']):
                     entry = _status(array, '/mems_accel: timing')
-                    if entry and _ns(array.header.stamp) > t_back:  # type: ignore[attr-defined]
+                    if entry and _ns(array.header.stamp) > restarted:  # type: ignore[attr-defined]
                         return entry[1]
                 return None
 
