@@ -22,7 +22,7 @@ from support import CONFIG
 from mems_accel import Sensor
 from mems_accel.analysis.closed_form import step_response_m
 from mems_accel.constants import EPSILON_0_F_PER_M
-from mems_accel.io.messages import MessageFactory, diagnostic_array
+from mems_accel.io.messages import OUTPUTS, MessageFactory, diagnostic_array, output_types
 from mems_accel.sensor.health import Status
 
 X = Sensor().axes['x']
@@ -543,14 +543,26 @@ def test_only_a_differential_node_publishes_the_second_plate(domain: int) -> Non
                     Vector3Stamped, f'/two/{topic}', messages.append, 1000
                 )
             accel = probe.node.create_publisher(AccelStamped, '/two/accel_cmd', 100)
+            # /one's publishers as the graph knows them: discovery reports them one by one, in
+            # the order the node made them (outputs, then /diagnostics), so once /diagnostics
+            # and every single-sided output are known, a plate-2 publisher made among the
+            # outputs would be known too: its absence below is then a finding, not an early look
+            single = output_types('single', readout_mode='open_loop')
+            one_outputs = {f'/one/{topic}' for topic in single}
+
+            def one_publishers() -> set[str]:
+                found = probe.node.get_publisher_names_and_types_by_node('mems_accel', '/one')
+                return {name for name, _ in found}
+
             assert probe.spin_until(
                 lambda: (
                     len(got['capacitance_opposite']) > 20
                     and accel.get_subscription_count() > 0
-                    and probe.node.count_publishers('/one/capacitance') == 1
+                    and one_outputs | {'/diagnostics'} <= one_publishers()
                 ),
                 timeout=60.0,
             ), [node.stop()[2][-2000:] for node in nodes]
+            assert one_publishers() & {f'/one/{topic}' for topic in OUTPUTS} == one_outputs
             message = AccelStamped()
             message.header.stamp = probe.node.get_clock().now().to_msg()
             message.accel.linear.x, message.accel.linear.y, message.accel.linear.z = (
