@@ -3,10 +3,12 @@ says so in the bag; a stamped input keeps its stamp."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 from pathlib import Path
 
 from live_chain import wait_for_lines
+from rclpy.duration import Duration
 from ros_support import graph, isolated_env, new_domain
 from support import BIN
 
@@ -28,8 +30,6 @@ def test_zero_stamped_inputs_are_stored_at_their_receive_time(tmp_path: Path) ->
             '--topics',
             'accel_cmd',
             '--no-params',
-            '--duration',
-            '1',
         ],
         env=isolated_env(domain),
         stdout=subprocess.PIPE,
@@ -48,6 +48,10 @@ def test_zero_stamped_inputs_are_stored_at_their_receive_time(tmp_path: Path) ->
             for _ in range(3):
                 publisher.publish(accel(header=factory.header(0, '')))
             publisher.publish(accel(header=factory.header(STAMPED_NS, '')))
+            # Acknowledged by record's reader: received, so in the bag once record stops (a
+            # --duration of wall time from the first message could end before the others came)
+            assert publisher.wait_for_all_acked(Duration(seconds=TIMEOUT_S))
+            record.send_signal(signal.SIGINT)
             _, err = record.communicate(timeout=TIMEOUT_S)
             after = probe.node.get_clock().now().nanoseconds
     finally:
