@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 from live_chain import wait_for_lines
-from ros_support import isolated_env, new_domain
+from ros_support import graph, isolated_env, new_domain
 from support import call, make
 
 from mems_accel.io.bags import CUSTOM_PARAMETERS, BagReader
@@ -252,9 +252,17 @@ def test_a_recording_of_nothing_fails_aloud(tmp_path: Path) -> None:
 
 
 def test_missing_parameters_are_said_and_the_bag_kept(tmp_path: Path) -> None:
-    env = isolated_env(new_domain())
+    domain = new_domain()
+    env = isolated_env(domain)
     node = start('sensor_node', '--ros-args', '-r', '__node:=other', env=env)
     try:
+        # record's --wait 2 and --duration 4 leave the node 6 s of record's life to publish:
+        # the node's start (imports: seconds at load 10) is waited for first, an event
+        with graph(domain) as probe:
+            assert probe.spin_until(
+                lambda: node.poll() is None and probe.node.count_publishers('/displacement') > 0,
+                timeout=TIMEOUT_S,
+            ), stop(node)
         done = tool('record', '--out', tmp_path / 'bag', '--wait', '2', '--duration', '4', env=env)
     finally:
         stop(node)
