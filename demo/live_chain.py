@@ -95,6 +95,10 @@ def record_live_run(
             str(recorded),
             '--until-ns',
             str(last),
+            # the node's parameters are waited for as long as the run (record's default
+            # 30 s, counted from record's start, can end before a loaded node is up)
+            '--wait',
+            str(timeout_s),
             '--topics',
             *topics,
         ],

@@ -153,7 +153,11 @@ def test_late_commands_on_the_wall_clock_reach_the_bag(tmp_path: Path) -> None:
             assert probe.spin_until(lambda: heard[-1]['late'] == sent, 120.0), heard[-1]
             applied = heard[-1]['applied']
             record = subprocess.Popen(
-                [str(BIN / 'record'), '--out', str(tmp_path / 'wall'), '--duration', '1'],
+                # --wait: the parameters' and the last report's bound, not record's default 30 s
+                [
+                    *(str(BIN / 'record'), '--out', str(tmp_path / 'wall'), '--duration', '1'),
+                    *('--wait', '600'),
+                ],
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,

@@ -27,6 +27,10 @@ from mems_accel.io.replay import grid, read_commands
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 600  # a guard against a hang: at load 25 a start-up took over 2 min
+#: record's --wait for the node's parameters, counted from record's own start: the node starts
+#: beside it, and record's default (30 s) would end first where a node's start-up takes
+#: longer (then no parameters, and a test waiting for them never sees them stored).
+WAIT = ('--wait', str(TIMEOUT_S))
 
 
 def tool(name: str, *args: object, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
@@ -83,7 +87,9 @@ def _record_a_played_step(
     log = read_commands(step)
     last = int(grid(log.start_ns, log.end_ns, 1000.0)[-1])
     node = start('sensor_node', *ros_args, '-p', 'use_sim_time:=true', *node_args, env=env)
-    record = start('record', '--out', live, '--until-ns', last, *record_args, *ros_args, env=env)
+    record = start(
+        'record', '--out', live, '--until-ns', last, *WAIT, *record_args, *ros_args, env=env
+    )
     try:
         wait_for_lines(record, {f'record: parameters of {target} stored'}, TIMEOUT_S)
         played = tool(  # play waits for the node's displacement: it hears it as remapped too
@@ -104,7 +110,7 @@ def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
     env = isolated_env(new_domain())
     live = tmp_path / 'live'
     node = start('sensor_node', '--ros-args', '-p', 'use_sim_time:=true', env=env)
-    record = start('record', '--out', live, env=env)
+    record = start('record', '--out', live, *WAIT, env=env)
     try:
         wait_for_lines(record, {'record: parameters of /mems_accel stored'}, TIMEOUT_S)
         played = tool('play', step, '--clock', '--subscribers', '2', env=env)
@@ -211,7 +217,7 @@ def test_record_takes_the_commands_only_once_it_hears_the_node(tmp_path: Path) -
     node (as its parameters say) publishes. Orders of events, not times."""
     env = isolated_env(new_domain())
     node = start('sensor_node', env=env)
-    record = start('record', '--out', tmp_path / 'bag', env=env)
+    record = start('record', '--out', tmp_path / 'bag', *WAIT, env=env)
     try:
         assert record.stdout is not None
         lines: list[str] = []
