@@ -52,7 +52,9 @@ def _one_stop(probe: Graph, domain: int, sig: int, executor: str) -> str:
             return 'no sample within 60 s'
     finally:
         # Commands keep arriving while the node stops; the thread ends once it has exited.
-        code, _out, err = node.stop(sig, timeout=30.0)
+        # The timeout only guards against a hang (a kill then fails the stop): 60 s, as the
+        # suite's other waits for a process (a loaded machine may keep a stop from a CPU).
+        code, _out, err = node.stop(sig, timeout=60.0)
         stop.set()
         sender.join()
         probe.node.destroy_subscription(subscription)
