@@ -126,7 +126,7 @@ class Graph:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def spin_until(self, done: Callable[[], bool], timeout: float = 20.0) -> bool:
+    def spin_until(self, done: Callable[[], bool], timeout: float = 60.0) -> bool:
         """Spin until ``done()`` or the timeout [s]; returns ``done()``."""
         deadline = time.monotonic() + timeout
         while not done():

@@ -536,7 +536,8 @@ def test_the_compiled_kernel_is_cached_on_disk_also_when_two_compile_at_once(
     env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}
     command = [sys.executable, '-c', _FIRST_CALL]
     both = [subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True) for _ in '12']
-    outputs = [process.communicate(timeout=120)[0].split(' ', 1) for process in both]
+    # a hang guard: two numba compiles at once beside a loaded machine take minutes
+    outputs = [process.communicate(timeout=600)[0].split(' ', 1) for process in both]
     assert [process.returncode for process in both] == [0, 0]
     third = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     hits, result = third.stdout.split(' ', 1)

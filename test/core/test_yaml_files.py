@@ -293,7 +293,7 @@ def test_the_node_refuses_an_alias_as_the_offline_tools_do(tmp_path: Path) -> No
     with pytest.raises(MemsAccelError, match='line 4: Will not support aliasing'):
         load_parameter_file(path)
     node = NodeProcess(new_domain(), ['--params-file', str(path)])
-    node.process.wait(timeout=120.0)  # it stops by itself: no signal is sent
+    node.process.wait(timeout=600.0)  # it stops by itself: no signal is sent (a hang guard)
     code, _, err = node.stop()
     assert code != 0
     assert 'Will not support aliasing at line 4' in err, err

@@ -299,7 +299,7 @@ def test_a_running_scheduler_gives_identical_rows(
         )
     ]
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 600  # a hang guard: dask's imports take long under load
         while not address_file.exists() or not address_file.read_text().strip():
             assert time.monotonic() < deadline, 'the scheduler never wrote its address'
             assert processes[0].poll() is None, 'the scheduler exited'
@@ -320,7 +320,7 @@ def test_a_running_scheduler_gives_identical_rows(
                 )
             )
         with distributed.Client(address, timeout='60s') as probe:
-            probe.wait_for_workers(2, timeout=120)
+            probe.wait_for_workers(2, timeout=600)  # a hang guard, as above
         out = tmp_path / 'remote'
         assert cli.main([str(spec_file), '--out', str(out), '--scheduler', address]) == 0
         assert (out / 'runs.csv').read_text() == (local / 'runs.csv').read_text()

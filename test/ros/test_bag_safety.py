@@ -194,12 +194,12 @@ def test_record_on_a_full_disk_keeps_what_it_checkpointed(tiny_disk: Path) -> No
             env=env,
             capture_output=True,
             text=True,
-            timeout=120,
+            timeout=600,  # a hang guard: record and the node start at once (minutes at load 25)
             check=False,
         )
     finally:
         node.send_signal(signal.SIGINT)
-        node.wait(timeout=30)
+        node.wait(timeout=300)  # a hang guard
     assert done.returncode == 1, done.stderr
     (line,) = [line for line in done.stderr.splitlines() if 'cannot write' in line]
     assert 'No space left on device; kept up to the last checkpoint' in line
@@ -232,7 +232,7 @@ def test_record_stopped_by_a_signal_keeps_every_message_received(tmp_path: Path,
             # Acknowledged by record's reader: received, so it must be in the bag.
             assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=60))
         record.send_signal(sig)
-        _, err = record.communicate(timeout=30)
+        _, err = record.communicate(timeout=300)  # a hang guard
     finally:
         if record.poll() is None:
             record.kill()

@@ -21,7 +21,7 @@ def _refused(ros_args: list[str]) -> str:
         env=isolated_env(new_domain()),
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # it exits by itself; a hang guard (a start-up took over 2 min at load 25)
     )
     assert node.returncode == 2, node.stderr
     lines = node.stderr.strip().splitlines()
@@ -58,7 +58,7 @@ def test_a_misspelled_file_key_is_refused_as_the_offline_tools_refuse_it(tmp_pat
         [str(Path(sys.executable).with_name('design')), '--params-file', str(path)],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # a hang guard
     )
     assert design.returncode == 2
     assert design.stderr.strip() == f'design: error: {offline.value}'
