@@ -22,15 +22,18 @@ from support import CONFIG
 from mems_accel import Sensor
 from mems_accel.analysis.closed_form import step_response_m
 from mems_accel.constants import EPSILON_0_F_PER_M
-from mems_accel.io.messages import MessageFactory, diagnostic_array
+from mems_accel.io.messages import OUTPUTS, MessageFactory, diagnostic_array, output_types
 from mems_accel.sensor.health import Status
 
 X = Sensor().axes['x']
 K, M = X.stiffness_n_per_m, X.proof_mass_kg
 MS = 1_000_000
 # DDS on a loaded 2-core machine can take longer than the default 5 ms window; the tests that
-# compare against the command's own stamp widen it so that the stamp always counts.
-WIDE = ['-p', 'max_command_latency_s:=0.5']
+# compare against the command's own stamp widen it so that the stamp always counts. The window
+# counts from the last sample published: a node that keeps ticking while the command waits (the
+# probe between stamping and publishing, or the node's executor, starved) published past it, so
+# it is the range's maximum, 1 s (0.5 s is a stall the suite's loaded runs can reach).
+WIDE = ['-p', 'max_command_latency_s:=1.0']
 
 
 def _ns(stamp: object) -> int:
@@ -289,7 +292,7 @@ def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
     client = probe.node.create_client(
         SetParametersAtomically, '/mems_accel/set_parameters_atomically'
     )
-    assert client.wait_for_service(timeout_sec=20.0)
+    assert client.wait_for_service(timeout_sec=60.0)
     request = SetParametersAtomically.Request()
     for name, value in changes.items():
         request.parameters.append(
@@ -298,7 +301,7 @@ def _set(probe: Graph, changes: dict[str, float]) -> tuple[bool, str]:
                 value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
             )
         )
-    result = probe.call(client, request, timeout=20.0).result
+    result = probe.call(client, request, timeout=60.0).result
     return result.successful, result.reason
 
 
@@ -358,8 +361,15 @@ def test_pull_in_and_noise_reach_the_graph(domain: int) -> None:
                             return status
                 return None
 
+            # imu/data_raw is a stream of its own (its writer is discovered and matched apart
+            # from displacement's): its last message is read below, so it is waited for too
             assert probe.spin_until(
-                lambda: pull_in_error() is not None and recorder.count() > 300, timeout=60.0
+                lambda: (
+                    pull_in_error() is not None
+                    and recorder.count() > 300
+                    and recorder.count('imu/data_raw') > 0
+                ),
+                timeout=60.0,
             )
             status = pull_in_error()
             assert 'pull-in on z' in status.message  # type: ignore[attr-defined]
@@ -440,11 +450,20 @@ def test_use_sim_time_switches_at_runtime(domain: int) -> None:
             t_back = probe.node.get_clock().now().nanoseconds
             assert _set_sim_time(probe, False) == (True, '')
             _wait_stamp(probe, recorder, t_back + 50 * MS)
+            # The model restarted on system time at the first tick after the switch, its grid
+            # from that tick's now on: a report stamped after the first of those samples came
+            # after the reset. One stamped after t_back may come before it (the report timer
+            # can fire between the parameter change and that tick) and count one reset only.
+            restarted = min(
+                _ns(m.header.stamp)  # type: ignore[attr-defined]
+                for m in recorder.messages['displacement']
+                if _ns(m.header.stamp) > t_back  # type: ignore[attr-defined]
+            )
 
             def timing() -> dict[str, str] | None:
                 for array in reversed(recorder.messages['diagnostics']):
                     entry = _status(array, '/mems_accel: timing')
-                    if entry and _ns(array.header.stamp) > t_back:  # type: ignore[attr-defined]
+                    if entry and _ns(array.header.stamp) > restarted:  # type: ignore[attr-defined]
                         return entry[1]
                 return None
 
@@ -524,14 +543,26 @@ def test_only_a_differential_node_publishes_the_second_plate(domain: int) -> Non
                     Vector3Stamped, f'/two/{topic}', messages.append, 1000
                 )
             accel = probe.node.create_publisher(AccelStamped, '/two/accel_cmd', 100)
+            # /one's publishers as the graph knows them: discovery reports them one by one, in
+            # the order the node made them (outputs, then /diagnostics), so once /diagnostics
+            # and every single-sided output are known, a plate-2 publisher made among the
+            # outputs would be known too: its absence below is then a finding, not an early look
+            single = output_types('single', readout_mode='open_loop')
+            one_outputs = {f'/one/{topic}' for topic in single}
+
+            def one_publishers() -> set[str]:
+                found = probe.node.get_publisher_names_and_types_by_node('mems_accel', '/one')
+                return {name for name, _ in found}
+
             assert probe.spin_until(
                 lambda: (
                     len(got['capacitance_opposite']) > 20
                     and accel.get_subscription_count() > 0
-                    and probe.node.count_publishers('/one/capacitance') == 1
+                    and one_outputs | {'/diagnostics'} <= one_publishers()
                 ),
                 timeout=60.0,
             ), [node.stop()[2][-2000:] for node in nodes]
+            assert one_publishers() & {f'/one/{topic}' for topic in OUTPUTS} == one_outputs
             message = AccelStamped()
             message.header.stamp = probe.node.get_clock().now().to_msg()
             message.accel.linear.x, message.accel.linear.y, message.accel.linear.z = (

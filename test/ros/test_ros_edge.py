@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 from live_chain import wait_for_lines
-from ros_support import isolated_env, new_domain
+from ros_support import graph, isolated_env, new_domain
 from support import call, make
 
 from mems_accel.io.bags import CUSTOM_PARAMETERS, BagReader
@@ -27,6 +27,12 @@ from mems_accel.io.replay import grid, read_commands
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 600  # a guard against a hang: at load 25 a start-up took over 2 min
+#: record's and play's --wait: record's for the node's parameters, counted from record's own
+#: start (the node starts beside it: record's default, 30 s, would end first where a node's
+#: start-up takes longer, and no parameters would be stored); play's for its subscribers and,
+#: in lockstep, for each acknowledgement and sample of a node that a loaded machine may stall
+#: (past it play stops waiting and the run is no longer exact). Bounds only: events end them.
+WAIT = ('--wait', str(TIMEOUT_S))
 
 
 def tool(name: str, *args: object, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
@@ -83,11 +89,22 @@ def _record_a_played_step(
     log = read_commands(step)
     last = int(grid(log.start_ns, log.end_ns, 1000.0)[-1])
     node = start('sensor_node', *ros_args, '-p', 'use_sim_time:=true', *node_args, env=env)
-    record = start('record', '--out', live, '--until-ns', last, *record_args, *ros_args, env=env)
+    record = start(
+        'record', '--out', live, '--until-ns', last, *WAIT, *record_args, *ros_args, env=env
+    )
     try:
         wait_for_lines(record, {f'record: parameters of {target} stored'}, TIMEOUT_S)
         played = tool(  # play waits for the node's displacement: it hears it as remapped too
-            'play', step, '--clock', '--subscribers', '2', '--tail', '0.01', *ros_args, env=env
+            'play',
+            step,
+            '--clock',
+            '--subscribers',
+            '2',
+            '--tail',
+            '0.01',
+            *WAIT,
+            *ros_args,
+            env=env,
         )
         assert played.returncode == 0, played.stderr
         record.wait(timeout=TIMEOUT_S)  # ends by itself at --until-ns
@@ -104,10 +121,10 @@ def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
     env = isolated_env(new_domain())
     live = tmp_path / 'live'
     node = start('sensor_node', '--ros-args', '-p', 'use_sim_time:=true', env=env)
-    record = start('record', '--out', live, env=env)
+    record = start('record', '--out', live, *WAIT, env=env)
     try:
         wait_for_lines(record, {'record: parameters of /mems_accel stored'}, TIMEOUT_S)
-        played = tool('play', step, '--clock', '--subscribers', '2', env=env)
+        played = tool('play', step, '--clock', '--subscribers', '2', *WAIT, env=env)
         assert played.returncode == 0, played.stderr
     finally:
         code, _, err = stop(record)
@@ -211,7 +228,7 @@ def test_record_takes_the_commands_only_once_it_hears_the_node(tmp_path: Path) -
     node (as its parameters say) publishes. Orders of events, not times."""
     env = isolated_env(new_domain())
     node = start('sensor_node', env=env)
-    record = start('record', '--out', tmp_path / 'bag', env=env)
+    record = start('record', '--out', tmp_path / 'bag', *WAIT, env=env)
     try:
         assert record.stdout is not None
         lines: list[str] = []
@@ -252,9 +269,17 @@ def test_a_recording_of_nothing_fails_aloud(tmp_path: Path) -> None:
 
 
 def test_missing_parameters_are_said_and_the_bag_kept(tmp_path: Path) -> None:
-    env = isolated_env(new_domain())
+    domain = new_domain()
+    env = isolated_env(domain)
     node = start('sensor_node', '--ros-args', '-r', '__node:=other', env=env)
     try:
+        # record's --wait 2 and --duration 4 leave the node 6 s of record's life to publish:
+        # the node's start (imports: seconds at load 10) is waited for first, an event
+        with graph(domain) as probe:
+            assert probe.spin_until(
+                lambda: node.poll() is None and probe.node.count_publishers('/displacement') > 0,
+                timeout=TIMEOUT_S,
+            ), stop(node)
         done = tool('record', '--out', tmp_path / 'bag', '--wait', '2', '--duration', '4', env=env)
     finally:
         stop(node)
