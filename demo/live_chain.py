@@ -13,7 +13,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
+import threading
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -150,18 +150,34 @@ def _wait_for_publishers(
 def wait_for_lines(process: subprocess.Popen[str], wanted: set[str], timeout_s: float) -> None:
     """Read ``process``'s stdout until each of the ``wanted`` lines came.
 
+    The lines are read in a thread, so ``timeout_s`` bounds the wait even when the process
+    prints nothing more; on the timeout the process is killed (which ends the read) before
+    the error is raised. The lines after the last wanted one stay unread, for the caller.
+
     Raises
     ------
     MemsAccelError
         The process ended, or ``timeout_s`` passed, before all of them came.
     """
-    assert process.stdout is not None
+    stdout = process.stdout
+    assert stdout is not None
     missing = set(wanted)
-    deadline = time.monotonic() + timeout_s
-    while missing and time.monotonic() < deadline:
-        line = process.stdout.readline()
-        if not line:
-            break
-        missing.discard(line.strip())
+    done = threading.Event()
+
+    def read() -> None:
+        while missing:
+            line = stdout.readline()
+            if not line:
+                break
+            missing.discard(line.strip())
+        done.set()
+
+    reader = threading.Thread(target=read, name='wait_for_lines', daemon=True)
+    reader.start()
+    if not done.wait(timeout_s):
+        process.kill()
+        reader.join()
+        lines = ', '.join(sorted(missing))
+        raise MemsAccelError(f'never printed within {timeout_s:g} s: {lines}')
     if missing:
         raise MemsAccelError(f'never printed: {", ".join(sorted(missing))}')

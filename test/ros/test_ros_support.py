@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import fcntl
 import itertools
+import signal
+import subprocess
+import sys
 import threading
 from pathlib import Path
 from typing import IO
 
 import pytest
 import ros_support
+from live_chain import wait_for_lines
+
+from mems_accel.errors import MemsAccelError
 
 
 def test_a_domain_is_held_reused_when_all_are_taken_and_waited_for(
@@ -63,3 +69,37 @@ def test_a_process_keeps_at_most_max_held_domains(
     finally:
         for held in ros_support._HELD.values():
             held.close()
+
+
+def test_wait_for_lines_returns_at_the_last_wanted_line_and_leaves_the_rest() -> None:
+    """The wanted lines in any order; what follows them is the caller's to read."""
+    process = subprocess.Popen(
+        [sys.executable, '-c', "print('b'); print('x'); print('a'); print('rest')"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        wait_for_lines(process, {'a', 'b'}, 600.0)
+        out, _ = process.communicate(timeout=600)
+    finally:
+        process.kill()
+    assert out == 'rest\n'
+
+
+def test_wait_for_lines_is_bounded_when_the_process_prints_nothing_more() -> None:
+    """A process alive and silent (it blocks on its stdin) after its one line: the wait for
+    another ends at the timeout, names the line that never came, and kills the process."""
+    process = subprocess.Popen(
+        [sys.executable, '-c', "import sys; print('a', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        wait_for_lines(process, {'a'}, 600.0)
+        with pytest.raises(MemsAccelError, match=r'never printed within 0.5 s: never$'):
+            wait_for_lines(process, {'never'}, 0.5)
+        assert process.wait(timeout=600) == -signal.SIGKILL
+    finally:
+        process.kill()
+        process.communicate()
