@@ -13,6 +13,7 @@ from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 from rclpy.time import Time
 from ros_support import Graph, NodeProcess, graph, new_domain
 from rosgraph_msgs.msg import Clock
@@ -551,7 +552,11 @@ def test_only_a_differential_node_publishes_the_second_plate(domain: int) -> Non
             one_outputs = {f'/one/{topic}' for topic in single}
 
             def one_publishers() -> set[str]:
-                found = probe.node.get_publisher_names_and_types_by_node('mems_accel', '/one')
+                """Empty while the node itself is not discovered yet (rclpy raises then)."""
+                try:
+                    found = probe.node.get_publisher_names_and_types_by_node('mems_accel', '/one')
+                except NodeNameNonExistentError:
+                    return set()
                 return {name for name, _ in found}
 
             assert probe.spin_until(
