@@ -23,6 +23,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Final
 
 import rclpy
 from rclpy.duration import Duration
@@ -55,6 +56,10 @@ from .startup import init_rclpy, own_arguments
 PROG = 'play'
 #: Fast DDS profile of play's writers (a 2 ms heartbeat: see the file and :func:`_fast_acks`).
 WRITER_PROFILE = Path(__file__).with_name('play_writer_profile.xml')
+#: Seconds between repeats of the last /clock while play waits in lockstep for the samples the
+#: node owes: the node's /clock reader is best effort (depth 1, rclpy's TimeSource), so a lost
+#: last /clock would leave both waiting until --wait. A repeat of one instant changes nothing.
+CLOCK_RESEND_S: Final = 0.1
 #: Seconds play waits for the node of --node to show up on the graph before it plays without
 #: lockstep (a node that is there is waited for up to --wait).
 NODE_GRACE_S = 5.0
@@ -143,8 +148,10 @@ class _Pace:
     lockstep, once the node has published every sample it owes for /clock ``--lead`` before
     it: the node's newest ``displacement`` stamp is then at least the last grid instant at or
     before ``instant - lead - output_delay_s``. So a loaded node slows sim time down instead of
-    falling behind it (the rate is an upper bound). A node that stops publishing for ``--wait``
-    seconds ends the lockstep (warned). SIGINT or SIGTERM ends any wait at once.
+    falling behind it (the rate is an upper bound). While it waits, the last /clock is sent
+    again every :data:`CLOCK_RESEND_S` (the node may have lost it). A node that stops
+    publishing for ``--wait`` seconds ends the lockstep (warned). SIGINT or SIGTERM ends any
+    wait at once.
     """
 
     def __init__(
@@ -175,6 +182,9 @@ class _Pace:
                 TOOL_QOS,
                 raw=True,
             )
+        #: The last /clock published [int ns] (None before any): sent again while play
+        #: waits for the node (see _follow).
+        self.clock_ns: int | None = None
         #: Whether /clock still waits for every command to be acknowledged (see acked).
         self.acks = True
         self.wall0 = time.monotonic()
@@ -231,8 +241,12 @@ class _Pace:
         """Publish /clock = ``instant_ns`` once it is due (see the class)."""
         self.until(self.wall0 + (instant_ns - self.start_ns) / 1e9 / self.args.rate)
         self._follow(instant_ns - round(self.args.lead * 1e9))
+        self._publish_clock(instant_ns)
+
+    def _publish_clock(self, instant_ns: int) -> None:
         if self.clock is not None:
             self.clock.publish(self.clock_type(clock=self.factory.time(instant_ns)))
+            self.clock_ns = instant_ns
 
     def finish(self, last_clock_ns: int) -> None:
         """In lockstep: wait until the node has published what /clock ``last_clock_ns`` owes."""
@@ -245,9 +259,15 @@ class _Pace:
         owed = (clock_ns - delay) // period * period
         if owed < first_sample_ns(self.start_ns, period):
             return
-        began = time.monotonic()
+        began = resent = time.monotonic()
         while self.newest_ns < owed:
-            if time.monotonic() - max(self._heard_at, began) > self.args.wait:
+            now = time.monotonic()
+            if self.clock_ns is not None and now - resent >= CLOCK_RESEND_S:
+                # the node's /clock reader is best effort (rclpy's TimeSource): the last
+                # /clock may be lost, and the node waits for it as play waits for the samples
+                self._publish_clock(self.clock_ns)
+                resent = now
+            if now - max(self._heard_at, began) > self.args.wait:
                 print(
                     f'{PROG}: warning: the node published nothing for --wait '
                     f'{self.args.wait:g} s: /clock no longer waits for it',
