@@ -152,7 +152,8 @@ def wait_for_lines(process: subprocess.Popen[str], wanted: set[str], timeout_s: 
 
     The lines are read in a thread, so ``timeout_s`` bounds the wait even when the process
     prints nothing more; on the timeout the process is killed (which ends the read) before
-    the error is raised. The lines after the last wanted one stay unread, for the caller.
+    the error is raised. The lines after the last wanted one are left to the caller in
+    ``process.stdout`` (its buffer may hold some: ``communicate`` reads the pipe beneath).
 
     Raises
     ------

@@ -72,7 +72,8 @@ def test_a_process_keeps_at_most_max_held_domains(
 
 
 def test_wait_for_lines_returns_at_the_last_wanted_line_and_leaves_the_rest() -> None:
-    """The wanted lines in any order; what follows them is the caller's to read."""
+    """The wanted lines in any order; what follows them is the caller's to read from
+    ``process.stdout`` (its buffer may hold it already: not from the pipe beneath)."""
     process = subprocess.Popen(
         [sys.executable, '-c', "print('b'); print('x'); print('a'); print('rest')"],
         stdout=subprocess.PIPE,
@@ -80,7 +81,9 @@ def test_wait_for_lines_returns_at_the_last_wanted_line_and_leaves_the_rest() ->
     )
     try:
         wait_for_lines(process, {'a', 'b'}, 600.0)
-        out, _ = process.communicate(timeout=600)
+        assert process.stdout is not None
+        out = process.stdout.read()
+        process.wait(timeout=600)
     finally:
         process.kill()
     assert out == 'rest\n'
