@@ -115,10 +115,6 @@ def record_live_run(
                 str(commands),
                 *('--clock', '--subscribers', '2', '--tail', str(2 * delay_s)),
                 *('--rate', str(play_rate)),
-                # play's waits (subscribers; in lockstep each acknowledgement and sample) as
-                # long as the run: past its default 30 s a stalled node was no longer waited
-                # for and the run was not exact
-                *('--wait', str(timeout_s)),
             ],
             env=dict(env),
             capture_output=True,

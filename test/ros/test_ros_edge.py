@@ -27,11 +27,9 @@ from mems_accel.io.replay import grid, read_commands
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 600  # a guard against a hang: at load 25 a start-up took over 2 min
-#: record's and play's --wait: record's for the node's parameters, counted from record's own
-#: start (the node starts beside it: record's default, 30 s, would end first where a node's
-#: start-up takes longer, and no parameters would be stored); play's for its subscribers and,
-#: in lockstep, for each acknowledgement and sample of a node that a loaded machine may stall
-#: (past it play stops waiting and the run is no longer exact). Bounds only: events end them.
+#: record's --wait for the node's parameters, counted from record's own start: the node starts
+#: beside it, and record's default (30 s) would end first where a node's start-up takes
+#: longer (then no parameters, and a test waiting for them never sees them stored).
 WAIT = ('--wait', str(TIMEOUT_S))
 
 
@@ -95,16 +93,7 @@ def _record_a_played_step(
     try:
         wait_for_lines(record, {f'record: parameters of {target} stored'}, TIMEOUT_S)
         played = tool(  # play waits for the node's displacement: it hears it as remapped too
-            'play',
-            step,
-            '--clock',
-            '--subscribers',
-            '2',
-            '--tail',
-            '0.01',
-            *WAIT,
-            *ros_args,
-            env=env,
+            'play', step, '--clock', '--subscribers', '2', '--tail', '0.01', *ros_args, env=env
         )
         assert played.returncode == 0, played.stderr
         record.wait(timeout=TIMEOUT_S)  # ends by itself at --until-ns
@@ -124,7 +113,7 @@ def test_the_readme_live_recipe(tmp_path: Path, step: Path) -> None:
     record = start('record', '--out', live, *WAIT, env=env)
     try:
         wait_for_lines(record, {'record: parameters of /mems_accel stored'}, TIMEOUT_S)
-        played = tool('play', step, '--clock', '--subscribers', '2', *WAIT, env=env)
+        played = tool('play', step, '--clock', '--subscribers', '2', env=env)
         assert played.returncode == 0, played.stderr
     finally:
         code, _, err = stop(record)
