@@ -241,9 +241,10 @@ class _Pace:
         """Publish /clock = ``instant_ns`` once it is due (see the class)."""
         self.until(self.wall0 + (instant_ns - self.start_ns) / 1e9 / self.args.rate)
         self._follow(instant_ns - round(self.args.lead * 1e9))
-        self._publish_clock(instant_ns)
+        self.publish_clock(instant_ns)
 
-    def _publish_clock(self, instant_ns: int) -> None:
+    def publish_clock(self, instant_ns: int) -> None:
+        """/clock = ``instant_ns`` now (with --clock; without, nothing)."""
         if self.clock is not None:
             self.clock.publish(self.clock_type(clock=self.factory.time(instant_ns)))
             self.clock_ns = instant_ns
@@ -265,7 +266,7 @@ class _Pace:
             if self.clock_ns is not None and now - resent >= CLOCK_RESEND_S:
                 # the node's /clock reader is best effort (rclpy's TimeSource): the last
                 # /clock may be lost, and the node waits for it as play waits for the samples
-                self._publish_clock(self.clock_ns)
+                self.publish_clock(self.clock_ns)
                 resent = now
             if now - max(self._heard_at, began) > self.args.wait:
                 print(
@@ -354,8 +355,7 @@ def _play(
     # bag's start meanwhile so that a node on sim time starts there.
     settle = time.monotonic() + 0.5
     while time.monotonic() < settle:
-        if clock is not None:
-            clock.publish(pace.clock_type(clock=factory.time(start_ns)))
+        pace.publish_clock(start_ns)
         pace.sleep(0.05)
     if request is not None:
         pace.lockstep(request, target)
